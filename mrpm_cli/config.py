@@ -1,0 +1,296 @@
+"""Experiment configuration: one frozen dataclass per section, strict YAML presets.
+
+Precedence is preset -> ``--case`` -> ``--set section.key=value`` -> ``validate()``.
+Every value the paper or SPEC.md gives lives in a preset; code never hides a constant
+that a researcher might want to change.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import typing
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
+DEFAULT_PRESET = "2v3"
+
+
+class ConfigError(ValueError):
+    """A preset, override or case that cannot be used; the message is one line for stderr."""
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """The MRPE scene (SPEC §1, paper Table 2)."""
+
+    n_def: int = 2  # defenders
+    n_int: int = 3  # intruders
+    arena: float = 200.0  # b_c, side of the square arena [0, b_c]^2
+    center: tuple[float, float] = (100.0, 100.0)  # rho_c
+    region_radius: float = 12.0  # d_c
+    horizon: float = 30.0  # T, seconds
+    dt: float = 0.1  # seconds per step
+    def_a_max: float = 4.0
+    def_v_max: float = 12.0
+    int_a_max: float = 2.0
+    int_v_max: float = 6.0
+    d_col: float = 2.0  # collision distance
+    d_nei: float = 15.0  # neighbour distance d (intruder rule and defender reward)
+    def_spawn: tuple[float, float] = (0.0, 0.3)  # spawn distance from rho_c, fraction of R = b_c/2
+    int_spawn: tuple[float, float] = (0.8, 1.0)
+    intruders: str = "proposed"  # intruder strategy: proposed | random
+    k_rho: float = 1.0  # Eq. 2 region attraction gains
+    k_v: float = 3.0
+    evasion_gain: float = 2.0  # g in Eq. 2; the paper's literal value is 1, preset uses a_max
+    random_accel_std: float = 2.0  # std of the "random" intruders' Gaussian acceleration
+
+    @property
+    def n_agents(self) -> int:
+        return self.n_def + self.n_int
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.horizon / self.dt))
+
+    @property
+    def obs_dim(self) -> int:
+        return 10 * self.n_agents
+
+    @property
+    def case(self) -> str:
+        return f"{self.n_def}v{self.n_int}"
+
+    def validate(self) -> None:
+        _require(self.n_def >= 1, "scene.n_def must be at least 1")
+        _require(self.n_int >= 1, "scene.n_int must be at least 1")
+        for name in ("arena", "region_radius", "horizon", "dt", "def_a_max", "def_v_max",
+                     "int_a_max", "int_v_max", "d_col", "d_nei"):
+            _require(getattr(self, name) > 0, f"scene.{name} must be positive")
+        _require(self.dt <= self.horizon, "scene.dt must not exceed scene.horizon")
+        _require(abs(self.horizon / self.dt - self.n_steps) < 1e-6,
+                 "scene.horizon must be a whole number of scene.dt steps")
+        r = self.arena / 2
+        cx, cy = self.center
+        _require(r - self.region_radius >= 0 and 0 <= cx - self.region_radius
+                 and cx + self.region_radius <= self.arena
+                 and 0 <= cy - self.region_radius and cy + self.region_radius <= self.arena,
+                 "scene.region_radius and scene.center put the region outside the arena")
+        for name in ("def_spawn", "int_spawn"):
+            lo, hi = getattr(self, name)
+            _require(0 <= lo <= hi <= 1, f"scene.{name} must be [lo, hi] with 0 <= lo <= hi <= 1")
+        _require(self.intruders in ("proposed", "random"),
+                 f"scene.intruders must be 'proposed' or 'random', not {self.intruders!r}")
+        _require(self.evasion_gain >= 0 and self.random_accel_std >= 0 and self.k_rho >= 0
+                 and self.k_v >= 0, "scene gains must not be negative")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Rewards (SPEC §2, Eqs. 12-15). Sharp values are multiples of the event time T_e."""
+
+    variant: str = "full"  # full | u | ur | uc
+    k_alpha: float = 2.0  # attention weight on the nearest intruder (Eq. 13)
+    sv_arrive_nearest: float = -1.0  # (a) the defender's nearest intruder arrives: -T_e
+    sv_arrive_other: float = -1.0  # (a) another intruder arrives: -T_e / N_int (times this)
+    sv_intercept: float = 2.0  # (b) the nearest intruder is intercepted: +2 T_e
+    sv_damaged: float = -2.0  # (c) the defender is damaged: -2 T_e
+    sv_end: float = 5.0  # (d) episode end: +5 T_c on success, -5 T_c otherwise
+
+    def validate(self) -> None:
+        from .rewards import VARIANTS
+
+        _require(self.variant in VARIANTS,
+                 f"reward.variant must be one of {', '.join(VARIANTS)}, not {self.variant!r}")
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluation settings (SPEC §5)."""
+
+    episodes: int = 10_000
+    batch_size: int = 4096  # episodes played together
+    seed: int = 1_000_000  # evaluation seeds start here, disjoint from training seeds
+
+    def validate(self) -> None:
+        _require(self.episodes >= 1, "eval.episodes must be at least 1")
+        _require(self.batch_size >= 1, "eval.batch_size must be at least 1")
+        _require(self.seed >= 0, "eval.seed must not be negative")
+
+
+@dataclass(frozen=True)
+class Config:
+    """One experiment: every section, resolved."""
+
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def validate(self) -> "Config":
+        for f in fields(self):
+            getattr(self, f.name).validate()
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return _plain(dataclasses.asdict(self))
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConfigError(message)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+# ---------------------------------------------------------------- building from data
+
+def _coerce(value: Any, typ: Any, where: str) -> Any:
+    """Check ``value`` against the annotation ``typ``; ints are accepted for floats."""
+    origin = typing.get_origin(typ)
+    if origin is tuple:
+        args = typing.get_args(typ)
+        if not isinstance(value, (list, tuple)) or len(value) != len(args):
+            raise ConfigError(f"{where} must be a list of {len(args)} numbers, got {value!r}")
+        return tuple(_coerce(v, a, where) for v, a in zip(value, args))
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} must be a number, got {value!r}")
+        return float(value)
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(f"{where} must be an integer, got {value!r}")
+        return value
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be true or false, got {value!r}")
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported config type {typ!r}")  # a programming error, not user input
+
+
+def _section_types(cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in fields(cls)}
+
+
+def _build_section(cls: type, data: Any, name: str) -> Any:
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"section '{name}' must be a mapping")
+    types = _section_types(cls)
+    unknown = sorted(set(data) - set(types))
+    if unknown:
+        raise ConfigError(f"unknown key '{name}.{unknown[0]}' (known: {', '.join(types)})")
+    return cls(**{k: _coerce(v, types[k], f"{name}.{k}") for k, v in data.items()})
+
+
+def from_dict(data: Any) -> Config:
+    """A Config from plain data (a parsed preset); unknown sections or keys are errors."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError("a preset must be a YAML mapping of sections")
+    sections = _section_types(Config)
+    unknown = sorted(set(data) - set(sections))
+    if unknown:
+        raise ConfigError(f"unknown section '{unknown[0]}' (known: {', '.join(sections)})")
+    return Config(**{name: _build_section(cls, data.get(name), name)
+                     for name, cls in sections.items()})
+
+
+def resolve_preset(preset: str | Path | None) -> Path:
+    """A preset name (``2v3``, ``smoke``) or a path to a YAML file."""
+    if preset is None:
+        preset = DEFAULT_PRESET
+    path = Path(preset)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        if not path.is_file():
+            raise ConfigError(f"preset file not found: {path}")
+        return path
+    named = PRESETS_DIR / f"{preset}.yaml"
+    if not named.is_file():
+        known = sorted(p.stem for p in PRESETS_DIR.glob("*.yaml"))
+        raise ConfigError(f"unknown preset '{preset}' (known: {', '.join(known)}, or a .yaml path)")
+    return named
+
+
+def load_preset(preset: str | Path | None) -> Config:
+    path = resolve_preset(preset)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"preset {path} is not valid YAML{at}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read preset {path}: {exc}") from None
+    try:
+        return from_dict(data)
+    except ConfigError as exc:
+        raise ConfigError(f"preset {path}: {exc}") from None
+
+
+_CASE = re.compile(r"^\s*(\d+)\s*v\s*(\d+)\s*$", re.IGNORECASE)
+
+
+def parse_case(case: str) -> tuple[int, int]:
+    """``"3v5"`` -> (3, 5)."""
+    m = _CASE.match(case)
+    if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1:
+        raise ConfigError(f"unknown case '{case}': write it as NvM with N, M >= 1, e.g. 2v3")
+    return int(m.group(1)), int(m.group(2))
+
+
+def apply_override(cfg: Config, assignment: str) -> Config:
+    """Apply one ``section.key=value`` override; the value is parsed as YAML."""
+    if "=" not in assignment:
+        raise ConfigError(f"override '{assignment}' must look like section.key=value")
+    key, raw = assignment.split("=", 1)
+    parts = key.strip().split(".")
+    if len(parts) != 2:
+        raise ConfigError(f"override key '{key}' must look like section.key")
+    section, name = parts
+    sections = _section_types(Config)
+    if section not in sections:
+        raise ConfigError(f"unknown section '{section}' in override (known: {', '.join(sections)})")
+    types = _section_types(sections[section])
+    if name not in types:
+        raise ConfigError(f"unknown key '{section}.{name}' (known: {', '.join(types)})")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        raise ConfigError(f"cannot parse the value in override '{assignment}'") from None
+    value = _coerce(value, types[name], f"{section}.{name}")
+    return replace(cfg, **{section: replace(getattr(cfg, section), **{name: value})})
+
+
+def build_config(preset: str | Path | None = None, case: str | None = None,
+                 overrides: typing.Sequence[str] = ()) -> Config:
+    """Preset, then case, then overrides, then validation: the one way to make a Config."""
+    cfg = load_preset(preset)
+    if case is not None:
+        n_def, n_int = parse_case(case)
+        cfg = replace(cfg, scene=replace(cfg.scene, n_def=n_def, n_int=n_int))
+    for assignment in overrides:
+        cfg = apply_override(cfg, assignment)
+    return cfg.validate()
+
+
+def to_yaml(cfg: Config) -> str:
+    return yaml.safe_dump(cfg.to_dict(), sort_keys=False)

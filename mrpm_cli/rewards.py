@@ -1,0 +1,120 @@
+"""Defender rewards (SPEC §2, Eqs. 12-15) and the four variants of MRPM-II.
+
+Per step the rollout records the usual reward r_usu (Eq. 13) and the sharp event values
+S_v of SPEC §2 (a)-(c); at the episode's end (d) is added and ``episode_terms`` turns the
+whole episode into r_usu, r_cha (Eq. 14) and the hindsight ramp r_rev (Eq. 15). A variant
+is a named sum of those terms.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+from .config import RewardConfig, SceneConfig
+
+# variant -> the terms it adds up; "sharp" is S_v at the event's own step (MRPM-u).
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "full": ("usual", "change", "revised"),
+    "u": ("usual", "sharp"),
+    "ur": ("usual", "revised"),
+    "uc": ("usual", "change"),
+}
+
+
+class RewardTerms(NamedTuple):
+    """Every term for a batch of whole episodes, each (B, K, n_def); zero where masked."""
+
+    usual: torch.Tensor
+    change: torch.Tensor
+    revised: torch.Tensor
+    sharp: torch.Tensor
+    mask: torch.Tensor  # bool: the defender was running at the start of the step
+
+
+def usual_reward(pos: torch.Tensor, running: torch.Tensor, arrived: torch.Tensor,
+                 scene: SceneConfig, reward: RewardConfig, center: torch.Tensor) -> torch.Tensor:
+    """Eq. 13 at one state for every defender: (B, N, 2), (B, N), (B, M) -> (B, n_def).
+
+    -k_a|rho_i,i~| + k_a|rho_i~,c| + (1/M) sum_j D_j - sum_{j in nei_i} (1 - |rho_ij|/d)^2,
+    distances over b_c; D_j = |rho_j,c| (running), 1 (damaged), 0 (arrived).
+    """
+    nd, bc = scene.n_def, scene.arena
+    p_def, p_int = pos[:, :nd], pos[:, nd:]
+    int_run = running[:, nd:]
+    to_center = torch.linalg.vector_norm(p_int - center, dim=-1) / bc  # (B, M)
+    d_di = torch.linalg.vector_norm(p_int[:, None] - p_def[:, :, None], dim=-1) / bc  # (B, nd, M)
+    d_di = torch.where(int_run[:, None], d_di, torch.full_like(d_di, torch.inf))
+    near_d, near_j = d_di.min(-1)  # (B, nd)
+    has = int_run.any(-1, keepdim=True)
+    near_c = to_center.gather(1, near_j)
+    pursue = torch.where(has, reward.k_alpha * (near_c - near_d), torch.zeros_like(near_d))
+    damaged = ~int_run & ~arrived
+    d_j = torch.where(int_run, to_center, damaged.to(pos.dtype))
+    region = d_j.mean(-1, keepdim=True)
+    d_dd = torch.linalg.vector_norm(p_def[:, None] - p_def[:, :, None], dim=-1)  # (B, nd, nd)
+    other = running[:, None, :nd] & ~torch.eye(nd, dtype=torch.bool, device=pos.device)
+    close = other & (d_dd <= scene.d_nei)
+    crowd = torch.where(close, (1 - d_dd / scene.d_nei) ** 2, torch.zeros_like(d_dd)).sum(-1)
+    return pursue + region - crowd
+
+
+def step_sharp_values(nearest: torch.Tensor, intercepted_by: torch.Tensor,
+                      arrived: torch.Tensor, def_damaged: torch.Tensor, step: int,
+                      scene: SceneConfig, reward: RewardConfig) -> torch.Tensor:
+    """S_v (a)-(c) of one step for every defender: (B, n_def). ``nearest`` is i~ at the
+    start of the step (-1: none); T_e = step * dt."""
+    t_e = step * scene.dt
+    m = scene.n_int
+    is_near = (torch.arange(m, device=nearest.device) == nearest[..., None])  # (B, nd, M)
+    arr = arrived[:, None, :]
+    arrive = (arr & is_near).sum(-1) * reward.sv_arrive_nearest \
+        + (arr & ~is_near).sum(-1) * (reward.sv_arrive_other / m)
+    intercept = (is_near & (intercepted_by >= 0)[:, None, :]).any(-1) * reward.sv_intercept
+    damaged = def_damaged * reward.sv_damaged
+    return t_e * (arrive + intercept + damaged)
+
+
+def end_sharp_values(success: torch.Tensor, def_running: torch.Tensor,
+                     completion_time: torch.Tensor, reward: RewardConfig) -> torch.Tensor:
+    """S_v (d) for every defender alive at the end: +sv_end T_c on success, else -sv_end T_c."""
+    sign = success.to(completion_time.dtype) * 2 - 1
+    return (sign * reward.sv_end * completion_time)[:, None] * def_running
+
+
+def revised_ramp(sharp: torch.Tensor) -> torch.Tensor:
+    """Eq. 15 in hindsight: (B, K, n_def) event values at their steps -> the ramp.
+
+    An event at step n adds S * 2 dt^2 k / (T_e (T_e + dt)) = 2 k S / (n (n + 1)) to steps
+    k = 1..n, which sums to S; so r_rev[k] = 2k * sum_{n >= k} S[n] / (n (n + 1)).
+    """
+    k = torch.arange(1, sharp.shape[1] + 1, device=sharp.device, dtype=sharp.dtype)[:, None]
+    w = sharp / (k * (k + 1))
+    tail = w.flip(1).cumsum(1).flip(1)
+    return 2 * k * tail
+
+
+def episode_terms(usual: torch.Tensor, sharp: torch.Tensor, mask: torch.Tensor) -> RewardTerms:
+    """All terms of whole episodes. usual, sharp: (B, K, n_def) per step (sharp including the
+    end event at the last step); mask: (B, K, n_def) bool."""
+    usual = usual * mask
+    sharp = sharp * mask
+    change = torch.zeros_like(usual)
+    change[:, 1:] = (usual[:, 1:] - usual[:, :-1]) * mask[:, 1:]  # Eq. 14; 0 at the first step
+    revised = revised_ramp(sharp) * mask
+    return RewardTerms(usual=usual, change=change, revised=revised, sharp=sharp, mask=mask)
+
+
+def variant_reward(terms: RewardTerms, variant: str) -> torch.Tensor:
+    """The reward that ``variant`` trains on: (B, K, n_def)."""
+    parts = VARIANTS[variant]
+    total = getattr(terms, parts[0])
+    for name in parts[1:]:
+        total = total + getattr(terms, name)
+    return total
+
+
+def team_reward(terms: RewardTerms, variant: str = "full") -> torch.Tensor:
+    """R_T (Eq. 16): the defenders' rewards summed over the episode: (B,)."""
+    return variant_reward(terms, variant).sum(dim=(1, 2))

@@ -1,0 +1,99 @@
+"""Play batches of whole episodes with any defender policy and summarise them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import torch
+
+from ..config import RewardConfig, SceneConfig
+from ..fitness import member_fitness, team_fitness
+from ..rewards import (RewardTerms, end_sharp_values, episode_terms, step_sharp_values,
+                       team_reward, usual_reward)
+from .mrpe import MRPE, SceneState
+
+
+class Policy(Protocol):
+    """Anything that maps the scene to defender actions (B, n_def, 5) in [0, 1]."""
+
+    def __call__(self, state: SceneState, obs: torch.Tensor) -> torch.Tensor: ...
+
+
+@dataclass(frozen=True)
+class EpisodeResults:
+    """Per-episode outcomes of a batch, every tensor (B, ...) on the scene's device."""
+
+    seeds: torch.Tensor  # (B,)
+    success: torch.Tensor  # (B,) bool, Definition 1
+    damaged_intruders: torch.Tensor  # (B,)
+    arrived_intruders: torch.Tensor  # (B,)
+    surviving_defenders: torch.Tensor  # (B,)
+    completion_time: torch.Tensor  # (B,) T_c, seconds
+    team_fitness: torch.Tensor  # (B,) F_T
+    member_fitness: torch.Tensor  # (B, n_def) F_m
+    team_reward_full: torch.Tensor  # (B,) R_T under the full reward
+    team_reward: torch.Tensor  # (B,) R_T under the configured variant
+    terms: RewardTerms | None  # every reward term per step, when asked for
+    final_state: SceneState
+
+
+@dataclass
+class Trace:
+    """Optional per-step record of positions and running flags, for figures and tests."""
+
+    pos: list[torch.Tensor]
+    running: list[torch.Tensor]
+
+
+def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
+         keep_terms: bool = False, trace: Trace | None = None) -> EpisodeResults:
+    """Play one batch of episodes to the end (all done, or T) and summarise them."""
+    cfg: SceneConfig = env.cfg
+    state, obs = env.reset(seeds)
+    usual, sharp, mask = [], [], []
+    if trace is not None:
+        trace.pos.append(state.pos)
+        trace.running.append(state.running)
+    while state.step < cfg.n_steps and not bool(state.ended.all()):
+        with torch.no_grad():
+            actions = policy(state, obs)
+        state, obs, ev = env.step(state, actions)
+        usual.append(usual_reward(state.pos, state.running, state.arrived, cfg, reward,
+                                  env.center))
+        sharp.append(step_sharp_values(ev.nearest, ev.intercepted_by, ev.arrived,
+                                       ev.def_damaged, state.step, cfg, reward))
+        mask.append(ev.def_alive)
+        if trace is not None:
+            trace.pos.append(state.pos)
+            trace.running.append(state.running)
+    return summarise(env, state, torch.stack(usual, 1), torch.stack(sharp, 1),
+                     torch.stack(mask, 1), reward, keep_terms)
+
+
+def summarise(env: MRPE, state: SceneState, usual: torch.Tensor, sharp: torch.Tensor,
+              mask: torch.Tensor, reward: RewardConfig, keep_terms: bool) -> EpisodeResults:
+    """Outcomes of finished episodes from the final state and the per-step records
+    (B, K, n_def), K the steps played."""
+    cfg, nd, dtype = env.cfg, env.n_def, env.dtype
+    int_running = state.running[:, nd:]
+    arrived = state.arrived.sum(-1)
+    damaged = (~int_running & ~state.arrived).sum(-1)
+    def_running = state.running[:, :nd]
+    surviving = def_running.sum(-1)
+    success = def_running.all(-1) & (damaged == cfg.n_int)
+    t_c = state.end_step.to(dtype) * cfg.dt
+    end_idx = (state.end_step - 1).clamp(max=sharp.shape[1] - 1)
+    end_value = end_sharp_values(success, def_running, t_c, reward)  # (B, nd)
+    sharp = sharp.clone()
+    sharp.scatter_add_(1, end_idx[:, None, None].expand(-1, 1, nd), end_value[:, None])
+    terms = episode_terms(usual, sharp, mask)
+    f_t = team_fitness(success, damaged.to(dtype), surviving.to(dtype), t_c, cfg.horizon)
+    f_m = member_fitness(state.n_intercepts.to(dtype), def_running.to(dtype),
+                         state.last_intercept.to(dtype) * cfg.dt, cfg.horizon)
+    return EpisodeResults(
+        seeds=state.seeds, success=success, damaged_intruders=damaged, arrived_intruders=arrived,
+        surviving_defenders=surviving, completion_time=t_c, team_fitness=f_t,
+        member_fitness=f_m, team_reward_full=team_reward(terms, "full"),
+        team_reward=team_reward(terms, reward.variant), terms=terms if keep_terms else None,
+        final_state=state)
