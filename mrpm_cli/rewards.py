@@ -13,6 +13,7 @@ from typing import NamedTuple
 import torch
 
 from .config import RewardConfig, SceneConfig
+from .scene.geometry import cnorm, first_argmin
 
 # variant -> the terms it adds up; "sharp" is S_v at the event's own step (MRPM-u).
 VARIANTS: dict[str, tuple[str, ...]] = {
@@ -38,26 +39,28 @@ def usual_reward(pos: torch.Tensor, running: torch.Tensor, arrived: torch.Tensor
     """Eq. 13 at one state for every defender: (B, N, 2), (B, N), (B, M) -> (B, n_def).
 
     -k_a|rho_i,i~| + k_a|rho_i~,c| + (1/M) sum_j D_j - sum_{j in nei_i} (1 - |rho_ij|/d)^2,
-    distances over b_c; D_j = |rho_j,c| (running), 1 (damaged), 0 (arrived).
+    distances over b_c; D_j = |rho_j,c| (running), 1 (damaged), 0 (arrived); i~ the
+    nearest running intruder (both i~ terms 0 when none runs).
     """
-    nd, bc = scene.n_def, scene.arena
-    p_def, p_int = pos[:, :nd], pos[:, nd:]
-    int_run = running[:, nd:]
-    to_center = torch.linalg.vector_norm(p_int - center, dim=-1) / bc  # (B, M)
-    d_di = torch.linalg.vector_norm(p_int[:, None] - p_def[:, :, None], dim=-1) / bc  # (B, nd, M)
-    d_di = torch.where(int_run[:, None], d_di, torch.full_like(d_di, torch.inf))
-    near_d, near_j = d_di.min(-1)  # (B, nd)
-    has = int_run.any(-1, keepdim=True)
-    near_c = to_center.gather(1, near_j)
-    pursue = torch.where(has, reward.k_alpha * (near_c - near_d), torch.zeros_like(near_d))
-    damaged = ~int_run & ~arrived
-    d_j = torch.where(int_run, to_center, damaged.to(pos.dtype))
-    region = d_j.mean(-1, keepdim=True)
-    d_dd = torch.linalg.vector_norm(p_def[:, None] - p_def[:, :, None], dim=-1)  # (B, nd, nd)
-    other = running[:, None, :nd] & ~torch.eye(nd, dtype=torch.bool, device=pos.device)
-    close = other & (d_dd <= scene.d_nei)
-    crowd = torch.where(close, (1 - d_dd / scene.d_nei) ** 2, torch.zeros_like(d_dd)).sum(-1)
-    return pursue + region - crowd
+    nd, bc, dt = scene.n_def, scene.arena, pos.dtype
+    p = pos.permute(2, 1, 0)  # (2, N, B): the scene's batch-last storage, no copy
+    run = running.T.to(dt)  # (N, B)
+    int_run = run[nd:]
+    to_center = cnorm(p[:, nd:] - center[:, None, None]) / bc  # (M, B)
+    d_di = cnorm(p[:, None, nd:] - p[:, :nd, None]) / bc  # (n_def, M, B)
+    d_di = d_di + (1 - int_run)[None] * 1e30
+    near_j = first_argmin(d_di, 1)[:, None]  # (n_def, 1, B)
+    near_d = d_di.gather(1, near_j)[:, 0]
+    near_c = to_center.expand(nd, -1, -1).gather(1, near_j)[:, 0]
+    has = int_run.amax(0)  # (B,) 1 if any intruder runs
+    pursue = has * reward.k_alpha * (near_c - near_d)
+    damaged = (1 - int_run) * (~arrived.T).to(dt)
+    region = (int_run * to_center + damaged).mean(0)  # (B,)
+    d_dd = cnorm(p[:, None, :nd] - p[:, :nd, None])  # (n_def, n_def, B)
+    eye = torch.eye(nd, dtype=dt, device=pos.device)[:, :, None]
+    close = run[None, :nd] * (1 - eye) * (d_dd <= scene.d_nei).to(dt)
+    crowd = (close * (1 - d_dd / scene.d_nei) ** 2).sum(1)  # (n_def, B)
+    return (pursue + region - crowd).T
 
 
 def step_sharp_values(nearest: torch.Tensor, intercepted_by: torch.Tensor,

@@ -17,19 +17,6 @@ def clip_norm(v: torch.Tensor, limit: torch.Tensor | float) -> torch.Tensor:
     return v * torch.clamp(limit / n.clamp(min=1e-12), max=1.0)
 
 
-def swept_min_distance(p0: torch.Tensor, p1: torch.Tensor) -> torch.Tensor:
-    """Minimum distance of every pair during a step of straight-line motion.
-
-    p0, p1: (B, N, 2) positions at the start and end of the step -> (B, N, N).
-    """
-    r0 = p0[:, None, :, :] - p0[:, :, None, :]  # (B, N, N, 2), rho_ij at the start
-    dr = (p1[:, None, :, :] - p1[:, :, None, :]) - r0
-    dd = (dr * dr).sum(-1)
-    s = torch.where(dd > 0, -(r0 * dr).sum(-1) / dd.clamp(min=1e-30), torch.zeros_like(dd))
-    s = s.clamp(0.0, 1.0)
-    return torch.linalg.vector_norm(r0 + s[..., None] * dr, dim=-1)
-
-
 def nearest_index(a: torch.Tensor, b: torch.Tensor, b_valid: torch.Tensor) -> torch.Tensor:
     """For each point of a (B, P, 2), the index of the nearest valid point of b (B, Q, 2);
     -1 where b has no valid point. b_valid: (B, Q) bool."""
@@ -37,3 +24,49 @@ def nearest_index(a: torch.Tensor, b: torch.Tensor, b_valid: torch.Tensor) -> to
     d = torch.where(b_valid[:, None], d, torch.full_like(d, torch.inf))
     idx = d.argmin(-1)
     return torch.where(b_valid.any(-1, keepdim=True), idx, torch.full_like(idx, -1))
+
+
+# Component-first helpers for the scene's kernels: vectors are (2, ..., B) with the batch as
+# the innermost axis, where torch's CPU kernels vectorise (10-30x faster than (B, ..., 2)).
+
+def cnorm(v: torch.Tensor) -> torch.Tensor:
+    """|v| of component-first vectors (2, ...) -> (...)."""
+    return torch.sqrt(v[0] * v[0] + v[1] * v[1])
+
+
+def cunit(v: torch.Tensor, eps: float = 1e-12) -> torch.Tensor:
+    """v / |v| of component-first vectors; the unit of a zero vector is zero."""
+    return v * (1.0 / cnorm(v).clamp(min=eps))
+
+
+def cclip_norm(v: torch.Tensor, limit: torch.Tensor | float) -> torch.Tensor:
+    """Scale component-first vectors down to norm ``limit`` where they are longer."""
+    return v * torch.clamp(limit / cnorm(v).clamp(min=1e-12), max=1.0)
+
+
+def cpairs(p: torch.Tensor) -> torch.Tensor:
+    """(2, N, B) -> (2, N, N, B) with [:, i, j] = p_j - p_i."""
+    return p[:, None, :, :] - p[:, :, None, :]
+
+
+def cswept_min_distance(p0: torch.Tensor, p1: torch.Tensor) -> torch.Tensor:
+    """Minimum pair distance during a step of straight-line motion.
+
+    p0, p1: (2, N, B) at the start and the end of the step -> (N, N, B).
+    """
+    r0 = cpairs(p0)
+    dr = cpairs(p1) - r0
+    dd = dr[0] * dr[0] + dr[1] * dr[1]
+    s = (-(r0[0] * dr[0] + r0[1] * dr[1]) / dd.clamp(min=1e-30)).clamp(0.0, 1.0)
+    return cnorm(r0 + s * dr)
+
+
+def first_argmin(d: torch.Tensor, dim: int) -> torch.Tensor:
+    """argmin along a small axis (the first index among ties), built from ops that torch
+    vectorises on the CPU; ``Tensor.argmin`` over a non-innermost axis is ~30x slower."""
+    k = d.shape[dim]
+    shape = [1] * d.dim()
+    shape[dim] = k
+    rank = torch.arange(k, 0, -1, device=d.device, dtype=d.dtype).reshape(shape)  # k..1
+    best = (d == d.amin(dim, keepdim=True)).to(d.dtype) * rank
+    return (k - best.amax(dim)).to(torch.int64)

@@ -1,56 +1,46 @@
-"""Intruder strategies: the paper's region attraction with evasion (Eq. 2), and random."""
+"""Intruder strategies: the paper's region attraction with evasion (Eq. 2), and random.
+
+Kernels take component-first, batch-last tensors: positions (2, N, B), flags (N, B).
+"""
 
 from __future__ import annotations
-
-from typing import TYPE_CHECKING
 
 import torch
 
 from .. import rng
 from ..config import SceneConfig
-from .geometry import clip_norm, unit
-
-if TYPE_CHECKING:
-    from .mrpe import SceneState
+from .geometry import cclip_norm, cnorm, cunit
 
 
 def proposed_accel(pos: torch.Tensor, vel: torch.Tensor, running: torch.Tensor,
-                   cfg: SceneConfig, center: torch.Tensor) -> torch.Tensor:
-    """Eq. 2 for every intruder. pos, vel: (B, N, 2); running: (B, N) -> (B, M, 2).
+                   cfg: SceneConfig, center: torch.Tensor, not_self: torch.Tensor
+                   ) -> torch.Tensor:
+    """Eq. 2 for every intruder. pos, vel: (2, N, B); running: (N, B) float -> (2, M, B).
 
     With neighbours (running agents within d): a = g * sum_j phi_ij n_ij / |Inei_i|,
     phi_ij = -1/2 [(1 - |rho_ij|/d)^2 + min(cos(n_ij, v_ij), 0)^2]; otherwise
     a = a_max * unit(k_rho (rho_c - rho_i) - k_v v_i). Clipped to a_max.
+    ``not_self``: (M, N, 1) float, 0 where j is intruder i itself.
     """
     nd = cfg.n_def
-    p_i, v_i = pos[:, nd:], vel[:, nd:]  # (B, M, 2)
-    rho = pos[:, None, :, :] - p_i[:, :, None, :]  # (B, M, N, 2), rho_ij = rho_j - rho_i
-    v_ij = vel[:, None, :, :] - v_i[:, :, None, :]
-    dist = torch.linalg.vector_norm(rho, dim=-1)  # (B, M, N)
-    m = cfg.n_int
-    not_self = torch.ones(m, cfg.n_agents, dtype=torch.bool, device=pos.device)
-    not_self[torch.arange(m), nd + torch.arange(m)] = False
-    nei = (dist <= cfg.d_nei) & running[:, None, :] & not_self  # Inei_i
-    n_ij = unit(rho)
-    cos = (n_ij * unit(v_ij)).sum(-1)
-    phi = -0.5 * ((1 - dist / cfg.d_nei) ** 2 + torch.clamp(cos, max=0.0) ** 2)
-    count = nei.sum(-1, keepdim=True)  # (B, M, 1)
-    repulse = (torch.where(nei, phi, torch.zeros_like(phi))[..., None] * n_ij).sum(-2)
-    evade = cfg.evasion_gain * repulse / count.clamp(min=1)
-    attract = cfg.int_a_max * unit(cfg.k_rho * (center - p_i) - cfg.k_v * v_i)
-    return clip_norm(torch.where(count > 0, evade, attract), cfg.int_a_max)
+    p_i, v_i = pos[:, nd:], vel[:, nd:]  # (2, M, B)
+    rho = pos[:, None] - p_i[:, :, None]  # (2, M, N, B), rho_ij = rho_j - rho_i
+    v_ij = vel[:, None] - v_i[:, :, None]
+    dist = cnorm(rho)  # (M, N, B)
+    nei = (dist <= cfg.d_nei).to(pos.dtype) * running[None] * not_self  # Inei_i, 0/1
+    # cos of the angle between n_ij and v_ij; 0 when either is the zero vector
+    cos = (rho[0] * v_ij[0] + rho[1] * v_ij[1]) / (dist * cnorm(v_ij)).clamp(min=1e-12)
+    phi = -0.5 * ((1 - dist / cfg.d_nei) ** 2 + cos.clamp(max=0.0) ** 2)
+    count = nei.sum(1)  # (M, B)
+    weight = nei * phi / dist.clamp(min=1e-12)  # phi_ij n_ij = weight * rho_ij
+    evade = (weight * rho).sum(2) * (cfg.evasion_gain / count.clamp(min=1))
+    attract = cfg.int_a_max * cunit(cfg.k_rho * (center - p_i) - cfg.k_v * v_i)
+    has = (count > 0).to(pos.dtype)
+    return cclip_norm(has * evade + (1 - has) * attract, cfg.int_a_max)
 
 
 def random_accel(seeds: torch.Tensor, step: int, cfg: SceneConfig,
                  dtype: torch.dtype) -> torch.Tensor:
-    """Gaussian accelerations, std ``random_accel_std``, clipped to a_max: (B, M, 2)."""
-    z = rng.normal(seeds, step, (cfg.n_int, 2), dtype)
-    return clip_norm(cfg.random_accel_std * z, cfg.int_a_max)
-
-
-def intruder_accel(state: "SceneState", cfg: SceneConfig, center: torch.Tensor,
-                   step: int) -> torch.Tensor:
-    """The configured strategy's accelerations for step ``step``: (B, M, 2)."""
-    if cfg.intruders == "random":
-        return random_accel(state.seeds, step, cfg, state.pos.dtype)
-    return proposed_accel(state.pos, state.vel, state.running, cfg, center)
+    """Gaussian accelerations, std ``random_accel_std``, clipped to a_max: (2, M, B)."""
+    z = rng.normal(seeds, step, (cfg.n_int, 2), dtype).permute(2, 1, 0)
+    return cclip_norm(cfg.random_accel_std * z, cfg.int_a_max)

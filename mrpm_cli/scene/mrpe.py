@@ -1,21 +1,26 @@
-"""The batched MRPE scene (SPEC §1): B episodes advance together, every tensor ``(B, ...)``.
+"""The batched MRPE scene (SPEC §1): B episodes advance together.
 
 Agents are ordered defenders first (``0..n_def-1``), then intruders. One ``step`` takes the
 scene from t = (k-1)·Δt to k·Δt: accelerations from the state at the start of the step,
 semi-implicit Euler (Eq. 1), walls, collisions swept over the whole step, damage, then
 arrival. Episodes that have ended stay frozen while the rest of the batch plays on.
+
+Layout: every public tensor is ``(B, ...)``, but it is a view of batch-last storage
+(positions are stored ``(2, N, B)``, flags ``(N, B)``). On the CPU, torch's kernels over the
+scene's tiny agent axes run 10-30x faster with the batch innermost (benchmarks/scene.py);
+the kernels below work on the batch-last tensors (``_bl`` suffix), the views cost nothing.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 
 from .. import rng
 from ..config import SceneConfig
-from .geometry import clip_norm, nearest_index, swept_min_distance, unit
-from .intruders import intruder_accel
+from .geometry import cclip_norm, cnorm, cswept_min_distance, first_argmin
+from .intruders import proposed_accel, random_accel
 
 _SPAWN_STREAM = 1 << 20  # rng streams of spawn attempts start here; step streams lie below
 _MAX_SPAWN_ATTEMPTS = 1000
@@ -23,7 +28,7 @@ _MAX_SPAWN_ATTEMPTS = 1000
 
 @dataclass(frozen=True)
 class SceneState:
-    """One instant of B episodes."""
+    """One instant of B episodes (every tensor a (B, ...) view of batch-last storage)."""
 
     seeds: torch.Tensor  # (B,) int64, one per episode
     pos: torch.Tensor  # (B, N, 2)
@@ -40,7 +45,7 @@ class SceneState:
 
 @dataclass(frozen=True)
 class StepEvents:
-    """What happened during one step, for rewards, fitness and logs."""
+    """What happened during one step, for rewards, fitness and logs; (B, ...) views."""
 
     active: torch.Tensor  # (B,) bool, the episode was still running at the start
     def_alive: torch.Tensor  # (B, n_def) bool, defender running at the start of the step
@@ -52,6 +57,16 @@ class StepEvents:
     ended: torch.Tensor  # (B,) bool, the episode ended in this step
 
 
+def _bf(x: torch.Tensor) -> torch.Tensor:
+    """Batch-last (..., B) -> batch-first view (B, ...)."""
+    return x.permute(x.dim() - 1, *range(x.dim() - 1))
+
+
+def _bf_vec(x: torch.Tensor) -> torch.Tensor:
+    """Component-first, batch-last vectors (2, N, B) -> a (B, N, 2) view."""
+    return x.permute(2, 1, 0)
+
+
 class MRPE:
     """The scene's rules for one SceneConfig, on one device."""
 
@@ -61,36 +76,40 @@ class MRPE:
         self.device = torch.device(device)
         self.dtype = dtype
         self.n_def, self.n_int, self.n = cfg.n_def, cfg.n_int, cfg.n_agents
+        nd, n = self.n_def, self.n
         self.center = torch.tensor(cfg.center, device=self.device, dtype=dtype)
-        n = self.n
+        self._center_bl = self.center[:, None, None]  # (2, 1, 1)
         # For defender i, the other agents in observation order: defenders, then intruders.
-        others = [[j for j in range(n) if j != i] for i in range(self.n_def)]
-        self._others = torch.tensor(others, device=self.device, dtype=torch.long).reshape(
-            self.n_def, n - 1)
-        self._not_self = ~torch.eye(n, dtype=torch.bool, device=self.device)
+        others = [[j for j in range(n) if j != i] for i in range(nd)]
+        self._others = torch.tensor(others, device=self.device, dtype=torch.long).reshape(nd, n - 1)
+        eye = torch.eye(n, device=self.device, dtype=dtype)
+        self._not_self = (1 - eye)[:, :, None]  # (N, N, 1)
+        self._int_not_self = self._not_self[nd:]  # (M, N, 1)
+        self._v_max = torch.tensor([cfg.def_v_max] * nd + [cfg.int_v_max] * self.n_int,
+                                   device=self.device, dtype=dtype)[:, None]  # (N, 1)
 
     # ------------------------------------------------------------------ reset
     def reset(self, seeds: torch.Tensor) -> tuple[SceneState, torch.Tensor]:
-        """Spawn B episodes from their seeds; returns the state and the first observation."""
+        """Spawn B episodes from their seeds; returns the state and the first observation
+        (B, n_def, 10N)."""
         seeds = seeds.to(device=self.device, dtype=torch.int64)
-        pos = self._spawn(seeds)
-        b = seeds.shape[0]
-        zeros_def = torch.zeros(b, self.n_def, dtype=torch.int64, device=self.device)
+        b, nd, dev = seeds.shape[0], self.n_def, self.device
+        pos = self._spawn(seeds).permute(2, 1, 0).contiguous()  # (2, N, B)
+        running = torch.ones(self.n, b, dtype=torch.bool, device=dev)
+        counts = torch.zeros(nd, b, dtype=torch.int64, device=dev)
+        feat = self._features(pos, torch.zeros_like(pos), running)
         state = SceneState(
-            seeds=seeds, pos=pos, vel=torch.zeros_like(pos),
-            running=torch.ones(b, self.n, dtype=torch.bool, device=self.device),
-            arrived=torch.zeros(b, self.n_int, dtype=torch.bool, device=self.device),
-            ended=torch.zeros(b, dtype=torch.bool, device=self.device),
-            end_step=torch.full((b,), self.cfg.n_steps, dtype=torch.int64, device=self.device),
-            n_intercepts=zeros_def, last_intercept=zeros_def.clone(),
-            prev_features=torch.empty(0), step=0)
-        features = self._features(state)
-        state = _replace(state, prev_features=features)
-        return state, torch.cat([features, features], dim=-1)
+            seeds=seeds, pos=_bf_vec(pos), vel=_bf_vec(torch.zeros_like(pos)), running=_bf(running),
+            arrived=_bf(torch.zeros(self.n_int, b, dtype=torch.bool, device=dev)),
+            ended=torch.zeros(b, dtype=torch.bool, device=dev),
+            end_step=torch.full((b,), self.cfg.n_steps, dtype=torch.int64, device=dev),
+            n_intercepts=_bf(counts), last_intercept=_bf(counts.clone()),
+            prev_features=_bf(feat), step=0)
+        return state, _bf(torch.cat([feat, feat], dim=1))
 
     def _spawn(self, seeds: torch.Tensor) -> torch.Tensor:
-        """Uniform distance and angle around rho_c; an agent within d_col of one already
-        placed is drawn again (per episode, so batching does not change the result)."""
+        """(B, N, 2): uniform distance and angle around rho_c; an agent within d_col of one
+        already placed is drawn again (per episode, so batching does not change the result)."""
         cfg, b = self.cfg, seeds.shape[0]
         r_half = cfg.arena / 2
         lo = torch.tensor([cfg.def_spawn[0]] * self.n_def + [cfg.int_spawn[0]] * self.n_int,
@@ -105,13 +124,13 @@ class MRPE:
             return self.center + torch.stack([dist * torch.cos(ang), dist * torch.sin(ang)], -1)
 
         draws = [draw(0)]
-        pos = torch.empty(b, self.n, 2, device=self.device, dtype=self.dtype)
-        for k in range(self.n):  # agents one by one; at most N (a handful) per reset
+        pos = draws[0].clone()
+        for k in range(1, self.n):  # agents one by one, once per reset (not a hot path)
             attempt = torch.zeros(b, dtype=torch.long, device=self.device)
             cand = draws[0][:, k]
-            while k > 0:
+            while True:
                 clash = (torch.linalg.vector_norm(pos[:, :k] - cand[:, None], dim=-1)
-                         <= self.cfg.d_col).any(-1)
+                         <= cfg.d_col).any(-1)
                 if not bool(clash.any()):
                     break
                 attempt = attempt + clash.long()
@@ -127,89 +146,113 @@ class MRPE:
         return pos
 
     # ------------------------------------------------------------------ step
-    def defender_accel(self, actions: torch.Tensor) -> torch.Tensor:
-        """(B, n_def, 5) actions (up, down, left, right, stop) in [0, 1] -> (B, n_def, 2)."""
-        a = actions.to(self.dtype)
-        acc = torch.stack([a[..., 3] - a[..., 2], a[..., 0] - a[..., 1]], dim=-1)
-        return clip_norm(acc * self.cfg.def_a_max, self.cfg.def_a_max)
-
     def step(self, state: SceneState, actions: torch.Tensor
              ) -> tuple[SceneState, torch.Tensor, StepEvents]:
-        """Advance every unfinished episode by one Δt. ``actions``: (B, n_def, 5)."""
-        cfg, nd = self.cfg, self.n_def
+        """Advance every unfinished episode by one Δt.
+
+        actions: (B, n_def, 5), (up, down, left, right, stop) in [0, 1]. Returns the new
+        state, the observation (B, n_def, 10N) and the step's events.
+        """
+        cfg, nd, dt = self.cfg, self.n_def, self.dtype
         step = state.step + 1
-        active = state.running & ~state.ended[:, None]  # (B, N) agents that take part
-        nearest = nearest_index(state.pos[:, :nd], state.pos[:, nd:], active[:, nd:])
+        p0 = state.pos.permute(2, 1, 0)  # (2, N, B)
+        v0 = state.vel.permute(2, 1, 0)
+        run0 = state.running.T  # (N, B) bool
+        active = run0 & ~state.ended[None]  # agents that take part in this step
+        act = active.to(dt)
 
-        # Eq. 1: accelerations, velocities, positions; done agents do not move.
-        acc = torch.cat([self.defender_accel(actions),
-                         intruder_accel(state, cfg, self.center, step)], dim=1)
-        v_max = torch.tensor([cfg.def_v_max] * nd + [cfg.int_v_max] * self.n_int,
-                             device=self.device, dtype=self.dtype)[None, :, None]
-        vel = clip_norm(state.vel + acc * cfg.dt, v_max)
-        pos = state.pos + vel * cfg.dt
-        out = (pos < 0) | (pos > cfg.arena)  # walls: clip, zero the pushing component
+        nearest = self._nearest(p0, active[nd:])  # (n_def, B)
+
+        # Eq. 1 for every agent; done agents (act = 0) keep their position and velocity.
+        acc = torch.cat([self._defender_accel(actions), self._intruder_accel(state, p0, v0,
+                                                                             run0, step)], 1)
+        vel = cclip_norm(v0 + acc * cfg.dt, self._v_max)
+        pos = p0 + vel * cfg.dt
+        inside = ((pos >= 0) & (pos <= cfg.arena)).to(dt)  # walls: clip, zero that component
         pos = pos.clamp(0.0, cfg.arena)
-        vel = torch.where(out, torch.zeros_like(vel), vel)
-        moving = active[..., None]
-        pos = torch.where(moving, pos, state.pos)
-        vel = torch.where(moving, vel, state.vel)
+        vel = vel * inside
+        pos = p0 + act * (pos - p0)
+        vel = v0 + act * (vel - v0)
 
-        # Collisions over the whole step, between agents running at its start.
-        dmin = swept_min_distance(state.pos, pos)  # (B, N, N)
-        pair = active[:, :, None] & active[:, None, :] & self._not_self
-        hit = (dmin <= cfg.d_col) & pair
-        int_damaged = hit[:, nd:, :].any(-1)  # (B, M)
-        def_damaged = hit[:, :nd, :nd].any(-1)  # (B, n_def)
-        by_def = hit[:, :nd, nd:]  # (B, n_def, M)
-        intercepted = by_def.any(1)
-        far = torch.where(by_def, dmin[:, :nd, nd:], torch.full_like(dmin[:, :nd, nd:], torch.inf))
-        intercepted_by = torch.where(intercepted, far.argmin(1), torch.full_like(far[:, 0], -1,
-                                                                                 dtype=torch.long))
+        # Collisions over the whole step between agents running at its start.
+        dmin = cswept_min_distance(p0, pos)  # (N, N, B)
+        hit = (dmin <= cfg.d_col).to(dt) * act[:, None] * act[None] * self._not_self
+        int_damaged = hit[nd:].amax(1) > 0  # (M, B)
+        def_damaged = hit[:nd, :nd].amax(1) > 0  # (n_def, B)
+        by_def = hit[:nd, nd:]  # (n_def, M, B)
+        intercepted = by_def.amax(0) > 0  # (M, B)
+        far = dmin[:nd, nd:] + (1 - by_def) * 1e30
+        credited = first_argmin(far, 0)  # (M, B), the nearest of the defenders that hit
+        intercepted_by = torch.where(intercepted, credited, -1)
+
         # Arrival after damage (SPEC §1).
-        in_region = torch.linalg.vector_norm(pos[:, nd:] - self.center, dim=-1) <= cfg.region_radius
-        arrived = active[:, nd:] & ~int_damaged & in_region
+        in_region = cnorm(pos[:, nd:] - self._center_bl) <= cfg.region_radius
+        arrived = active[nd:] & ~int_damaged & in_region
 
-        done_now = torch.cat([def_damaged, int_damaged | arrived], dim=1)
-        running = state.running & ~done_now
-        vel = torch.where(done_now[..., None], torch.zeros_like(vel), vel)
+        done_now = torch.cat([def_damaged, int_damaged | arrived], 0)  # (N, B)
+        running = run0 & ~done_now
+        vel = vel * (~done_now).to(dt)
 
-        credit = torch.nn.functional.one_hot(intercepted_by.clamp(min=0), nd).bool() \
-            & intercepted[..., None]  # (B, M, n_def)
-        n_new = credit.sum(1)  # (B, n_def)
-        n_intercepts = state.n_intercepts + n_new
-        last_intercept = torch.where(n_new > 0, torch.full_like(n_new, step), state.last_intercept)
+        credit = (credited[None] == torch.arange(nd, device=self.device)[:, None, None]) \
+            & intercepted[None]  # (n_def, M, B)
+        n_new = credit.sum(1)  # (n_def, B)
+        n_intercepts = state.n_intercepts.T + n_new
+        last_intercept = torch.where(n_new > 0, step, state.last_intercept.T)
 
-        ended_now = ~state.ended & (~running[:, nd:].any(-1) | (step >= cfg.n_steps))
-        ended = state.ended | ended_now
-        end_step = torch.where(ended_now, torch.full_like(state.end_step, step), state.end_step)
+        ended_now = ~state.ended & (~running[nd:].any(0) | (step >= cfg.n_steps))
+        end_step = torch.where(ended_now, step, state.end_step)
 
-        new = SceneState(seeds=state.seeds, pos=pos, vel=vel, running=running,
-                         arrived=state.arrived | arrived, ended=ended, end_step=end_step,
-                         n_intercepts=n_intercepts, last_intercept=last_intercept,
-                         prev_features=state.prev_features, step=step)
-        features = self._features(new)
-        obs = torch.cat([state.prev_features, features], dim=-1)
-        new = _replace(new, prev_features=features)
-        events = StepEvents(active=~state.ended, def_alive=active[:, :nd], nearest=nearest,
-                            intercepted_by=intercepted_by, int_damaged=int_damaged,
-                            arrived=arrived, def_damaged=def_damaged, ended=ended_now)
+        feat = self._features(pos, vel, running)
+        obs = _bf(torch.cat([state.prev_features.permute(1, 2, 0), feat], dim=1))
+        new = SceneState(seeds=state.seeds, pos=_bf_vec(pos), vel=_bf_vec(vel), running=_bf(running),
+                         arrived=_bf(state.arrived.T | arrived), ended=state.ended | ended_now,
+                         end_step=end_step, n_intercepts=_bf(n_intercepts),
+                         last_intercept=_bf(last_intercept), prev_features=_bf(feat), step=step)
+        events = StepEvents(active=~state.ended, def_alive=_bf(active[:nd]), nearest=_bf(nearest),
+                            intercepted_by=_bf(intercepted_by), int_damaged=_bf(int_damaged),
+                            arrived=_bf(arrived), def_damaged=_bf(def_damaged), ended=ended_now)
         return new, obs, events
 
+    def _defender_accel(self, actions: torch.Tensor) -> torch.Tensor:
+        """(B, n_def, 5) actions -> (2, n_def, B): a_max * (right - left, up - down), clipped."""
+        a = actions.to(self.dtype).permute(2, 1, 0)  # (5, n_def, B)
+        acc = torch.stack([a[3] - a[2], a[0] - a[1]], 0) * self.cfg.def_a_max
+        return cclip_norm(acc, self.cfg.def_a_max)
+
+    def _intruder_accel(self, state: SceneState, p0: torch.Tensor, v0: torch.Tensor,
+                        run0: torch.Tensor, step: int) -> torch.Tensor:
+        if self.cfg.intruders == "random":
+            return random_accel(state.seeds, step, self.cfg, self.dtype)
+        return proposed_accel(p0, v0, run0.to(self.dtype), self.cfg, self._center_bl,
+                              self._int_not_self)
+
+    def _nearest(self, p: torch.Tensor, int_running: torch.Tensor) -> torch.Tensor:
+        """Nearest running intruder of every defender: (n_def, B), -1 where none runs."""
+        nd = self.n_def
+        d = cnorm(p[:, None, nd:] - p[:, :nd, None])  # (n_def, M, B)
+        d = d + (~int_running).to(self.dtype)[None] * 1e30
+        idx = first_argmin(d, 1)
+        return torch.where(int_running.any(0), idx, -1)
+
     # ------------------------------------------------------------------ observation
-    def _features(self, state: SceneState) -> torch.Tensor:
-        """p_i for every defender: (B, n_def, 5N), [chi_i, chi_ij for j in others]."""
-        cfg, nd = self.cfg, self.n_def
-        run = state.running.to(self.dtype)[..., None]  # (B, N, 1)
-        kin = torch.cat([state.pos / cfg.arena, state.vel / cfg.def_v_max], dim=-1)  # (B, N, 4)
-        own = kin[:, :nd]  # (B, n_def, 4)
-        other = kin[:, self._others]  # (B, n_def, N-1, 4)
-        other_run = run[:, self._others]  # (B, n_def, N-1, 1)
-        rel = (other - own[:, :, None]) * other_run  # done agents contribute zeros
-        chi_i = torch.cat([own, run[:, :nd]], dim=-1)
-        chi_ij = torch.cat([rel, other_run], dim=-1).flatten(2)
-        return torch.cat([chi_i, chi_ij], dim=-1)
+    def _features(self, pos: torch.Tensor, vel: torch.Tensor, running: torch.Tensor
+                  ) -> torch.Tensor:
+        """p_i for every defender, batch-last: (n_def, 5N, B), [chi_i, chi_ij for j in others],
+        chi = [rho/b_c, v/v_max_def, Run]; done agents j contribute zeros."""
+        nd, n, dt = self.n_def, self.n, self.dtype
+        run = running.to(dt)  # (N, B)
+        kin = torch.stack([pos[0] / self.cfg.arena, pos[1] / self.cfg.arena,
+                           vel[0] / self.cfg.def_v_max, vel[1] / self.cfg.def_v_max], 1)  # (N, 4, B)
+        own = kin[:nd]  # (n_def, 4, B)
+        other_run = run[self._others]  # (n_def, N-1, B)
+        out = torch.empty(nd, n, 5, pos.shape[-1], dtype=dt, device=self.device)
+        out[:, 0, :4] = own
+        out[:, 0, 4] = run[:nd]
+        out[:, 1:, :4] = (kin[self._others] - own[:, None]) * other_run[:, :, None]
+        out[:, 1:, 4] = other_run
+        return out.reshape(nd, 5 * n, -1)
 
 
-def _replace(state: SceneState, **changes) -> SceneState:
-    return SceneState(**{**state.__dict__, **changes})
+def replace_state(state: SceneState, **changes) -> SceneState:
+    """A copy of ``state`` with some fields changed (for hand-built test states)."""
+    return replace(state, **changes)
