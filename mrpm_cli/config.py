@@ -109,17 +109,79 @@ class RewardConfig:
 
 
 @dataclass(frozen=True)
+class NetConfig:
+    """Actor and critic networks (SPEC §4; the paper's Table 3 is missing from its text)."""
+
+    layers: int = 5  # dense layers in actor and critic (paper: 5)
+    actor_width: int = 64  # hidden units per layer (not given by the paper)
+    critic_width: int = 64
+
+    def validate(self) -> None:
+        _require(self.layers >= 2, "net.layers must be at least 2")
+        _require(self.actor_width >= 1 and self.critic_width >= 1, "net widths must be positive")
+
+
+@dataclass(frozen=True)
+class MADDPGConfig:
+    """MADDPG (Eqs. 9-10); paper values in presets/paper.yaml."""
+
+    gamma: float = 0.95
+    lr_actor: float = 0.02
+    lr_critic: float = 0.02
+    buffer_size: int = 500_000
+    batch_size: int = 256
+    tau: float = 0.01  # soft target update rate (not given by the paper; MADDPG's original)
+    noise_std: float = 0.1  # Gaussian exploration noise on actions, then clipped to [0, 1]
+
+    def validate(self) -> None:
+        _require(0 <= self.gamma <= 1, "maddpg.gamma must be in [0, 1]")
+        _require(self.lr_actor > 0 and self.lr_critic > 0, "maddpg learning rates must be positive")
+        _require(self.buffer_size >= 1 and self.batch_size >= 1,
+                 "maddpg.buffer_size and maddpg.batch_size must be positive")
+        _require(0 < self.tau <= 1, "maddpg.tau must be in (0, 1]")
+        _require(self.noise_std >= 0, "maddpg.noise_std must not be negative")
+
+
+@dataclass(frozen=True)
+class DEConfig:
+    """Differential evolution over teams (Eqs. 6-8)."""
+
+    population: int = 10  # n_p teams
+    f_s: float = 0.48  # scaling factor
+    c_r: float = 0.25  # crossover probability
+
+    def validate(self) -> None:
+        _require(self.population >= 4, "de.population must be at least 4 (rand/1 needs 3 donors)")
+        _require(0 < self.f_s <= 2, "de.f_s must be in (0, 2]")
+        _require(0 <= self.c_r <= 1, "de.c_r must be in [0, 1]")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The training budget."""
+
+    generations: int = 3_500_000  # the paper's; tuned presets give a laptop budget
+    episodes_per_team: int = 1  # K episodes per team and generation (paper: 1)
+    seed: int = 0
+
+    def validate(self) -> None:
+        _require(self.generations >= 1, "train.generations must be at least 1")
+        _require(self.episodes_per_team >= 1, "train.episodes_per_team must be at least 1")
+        _require(0 <= self.seed < (1 << 30), "train.seed must be in [0, 2^30)")
+
+
+@dataclass(frozen=True)
 class EvalConfig:
     """Evaluation settings (SPEC §5)."""
 
     episodes: int = 10_000
     batch_size: int = 4096  # episodes played together
-    seed: int = 1_000_000  # evaluation seeds start here, disjoint from training seeds
+    seed: int = 0  # evaluation seed; its episodes lie in a space disjoint from training (rng.py)
 
     def validate(self) -> None:
         _require(self.episodes >= 1, "eval.episodes must be at least 1")
         _require(self.batch_size >= 1, "eval.batch_size must be at least 1")
-        _require(self.seed >= 0, "eval.seed must not be negative")
+        _require(0 <= self.seed < (1 << 30), "eval.seed must be in [0, 2^30)")
 
 
 @dataclass(frozen=True)
@@ -128,6 +190,10 @@ class Config:
 
     scene: SceneConfig = field(default_factory=SceneConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    net: NetConfig = field(default_factory=NetConfig)
+    maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
+    de: DEConfig = field(default_factory=DEConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
 
     def validate(self) -> "Config":

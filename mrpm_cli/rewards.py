@@ -65,18 +65,20 @@ def usual_reward(pos: torch.Tensor, running: torch.Tensor, arrived: torch.Tensor
 
 def step_sharp_values(nearest: torch.Tensor, intercepted_by: torch.Tensor,
                       arrived: torch.Tensor, def_damaged: torch.Tensor, step: int,
-                      scene: SceneConfig, reward: RewardConfig) -> torch.Tensor:
-    """S_v (a)-(c) of one step for every defender: (B, n_def). ``nearest`` is i~ at the
-    start of the step (-1: none); T_e = step * dt."""
+                      scene: SceneConfig, reward: RewardConfig,
+                      dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """S_v (a)-(c) of one step for every defender: (B, n_def) in ``dtype``. ``nearest`` is
+    i~ at the start of the step (-1: none); T_e = step * dt."""
     t_e = step * scene.dt
     m = scene.n_int
     is_near = (torch.arange(m, device=nearest.device) == nearest[..., None])  # (B, nd, M)
     arr = arrived[:, None, :]
-    arrive = (arr & is_near).sum(-1) * reward.sv_arrive_nearest \
-        + (arr & ~is_near).sum(-1) * (reward.sv_arrive_other / m)
-    intercept = (is_near & (intercepted_by >= 0)[:, None, :]).any(-1) * reward.sv_intercept
-    damaged = def_damaged * reward.sv_damaged
-    return t_e * (arrive + intercept + damaged)
+    n_near = (arr & is_near).sum(-1).to(dtype)
+    n_other = (arr & ~is_near).sum(-1).to(dtype)
+    near_hit = (is_near & (intercepted_by >= 0)[:, None, :]).any(-1).to(dtype)
+    value = (n_near * reward.sv_arrive_nearest + n_other * (reward.sv_arrive_other / m)
+             + near_hit * reward.sv_intercept + def_damaged.to(dtype) * reward.sv_damaged)
+    return t_e * value
 
 
 def end_sharp_values(success: torch.Tensor, def_running: torch.Tensor,

@@ -54,3 +54,21 @@ def normal(seeds: torch.Tensor, stream: int, shape: tuple[int, ...],
 def episode_seeds(base: int, count: int, device: torch.device | str = "cpu") -> torch.Tensor:
     """Seeds base, base+1, ..., one per episode."""
     return torch.arange(base, base + count, dtype=torch.int64, device=device)
+
+
+# Episode seeds are int64: the high 32 bits name the seed space, the low 32 bits count
+# episodes. Training with run seed s plays episodes s<<32 | e; evaluation with seed s plays
+# (EVAL_SPACE + s)<<32 | e, so no evaluation episode is ever a training episode.
+EVAL_SPACE = 1 << 30
+
+
+def train_seeds(seed: int, start: int, count: int, device: torch.device | str = "cpu"
+                ) -> torch.Tensor:
+    """Seeds of training episodes start..start+count-1 of run seed ``seed``."""
+    return episode_seeds((seed << 32) + start, count, device)
+
+
+def eval_seeds(seed: int, start: int, count: int, device: torch.device | str = "cpu"
+               ) -> torch.Tensor:
+    """Seeds of evaluation episodes start..start+count-1 for evaluation seed ``seed``."""
+    return episode_seeds(((EVAL_SPACE + seed) << 32) + start, count, device)

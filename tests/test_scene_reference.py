@@ -7,8 +7,6 @@ interceptions, defender collisions, arrivals and walls all occur in the compared
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
@@ -21,7 +19,7 @@ from mrpm_cli.scene.rollout import play
 from reference import VARIANT_TERMS, RefEpisode
 
 DT = torch.float64
-CASES = {"2v3": (2, 3), "3v5": (3, 5)}
+CASES = {"2v3": (2, 3), "3v5": (3, 5), "4v1": (4, 1)}  # 4v1: so that successes occur too
 N_SEEDS = 16
 SEED0 = 4242
 
@@ -68,7 +66,7 @@ def run_both(case: str):
     for b, ref in enumerate(refs):
         np.testing.assert_allclose(obs[b].numpy(), ref.observation(), rtol=0, atol=1e-12)
     actions_log = []
-    counts = dict(intercepts=0, def_damaged=0, int_int=0, arrived=0, wall=0)
+    counts = dict(intercepts=0, def_damaged=0, int_int=0, arrived=0, wall=0, success=0)
     while state.step < scene.n_steps and not bool(state.ended.all()):
         actions = make_actions(env, state, gen, headings)
         actions_log.append(actions)
@@ -108,6 +106,7 @@ def run_both(case: str):
             counts["wall"] += int(((ref.pos == 0) | (ref.pos == scene.arena)).any())
     assert all(ref.ended for ref in refs)
     assert bool(state.ended.all())
+    counts["success"] = sum(ref.finish().success for ref in refs)
     return env, seeds, refs, torch.stack(actions_log), counts
 
 
@@ -124,6 +123,12 @@ def test_steps_agree_with_reference(both):
     assert counts["arrived"] > 0, counts
     assert counts["wall"] > 0, counts
     assert counts["def_damaged"] > 0, counts
+    if case == "4v1":
+        assert counts["success"] > 0, counts
+
+
+def _play(env, policy, seeds, reward):
+    return play(env, policy, seeds, reward, keep_terms=True)
 
 
 def _replay_policy(actions: torch.Tensor):
@@ -136,7 +141,7 @@ def _replay_policy(actions: torch.Tensor):
 def test_rewards_and_fitness_agree_with_reference(both, variant):
     case, env, seeds, refs, actions, counts = both
     reward = RewardConfig(variant=variant)
-    res = play(env, _replay_policy(actions), seeds, reward, keep_terms=True)
+    res = _play(env, _replay_policy(actions), seeds, reward)
     outs = [ref.finish() for ref in refs]
     K = res.terms.usual.shape[1]
     assert K == max(o.end_step for o in outs)
@@ -159,12 +164,64 @@ def test_rewards_and_fitness_agree_with_reference(both, variant):
             else:
                 np.testing.assert_allclose(got, ref_term, rtol=0, atol=1e-9,
                                            err_msg=f"{where} term {name}")
+        # the revised ramp hands out exactly the sharp values (Eq. 15)
+        np.testing.assert_allclose(res.terms.revised[b].sum(0).numpy(),
+                                   res.terms.sharp[b].sum(0).numpy(), rtol=0, atol=1e-9)
         assert float(res.team_reward_full[b]) == pytest.approx(o.R_T["full"], abs=1e-7), where
         assert float(res.team_reward[b]) == pytest.approx(o.R_T[variant], abs=1e-7), where
         own = variant_reward(res.terms, variant)[b].numpy()
         ref_own = np.zeros((K, env.n_def))
         ref_own[:o.end_step] = sum(o.terms[t] for t in VARIANT_TERMS[variant])
         np.testing.assert_allclose(own, ref_own, rtol=0, atol=1e-9, err_msg=where)
+
+
+def _step_all(env, seeds, actions):
+    """Every state, observation and event of a batch stepped to its end."""
+    state, obs = env.reset(seeds)
+    out = [(state, obs, None)]
+    while state.step < env.cfg.n_steps and not bool(state.ended.all()):
+        state, obs, ev = env.step(state, actions[state.step])
+        out.append((state, obs, ev))
+    return out
+
+
+_STATE_FIELDS = ("pos", "vel", "running", "arrived", "ended", "end_step", "n_intercepts",
+                 "last_intercept", "prev_features")
+_EVENT_FIELDS = ("active", "def_alive", "nearest", "intercepted_by", "int_damaged", "arrived",
+                 "def_damaged", "ended")
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_batch_steps_equal_single_episode_steps_and_repeat(case):
+    """env.step on B episodes == on each alone (B = 1), exactly, at every step, as long as
+    that episode runs; and stepping the same seeds again gives the same bits."""
+    scene = _scene(case)
+    env = MRPE(scene, dtype=DT)
+    b = 6
+    seeds = torch.arange(SEED0 + 100, SEED0 + 100 + b, dtype=torch.int64)
+    gen = torch.Generator().manual_seed(13)
+    actions = torch.rand(scene.n_steps, b, scene.n_def, 5, generator=gen, dtype=DT)
+    whole = _step_all(env, seeds, actions)
+    again = _step_all(env, seeds, actions)
+    assert len(whole) == len(again)
+    for (s1, o1, e1), (s2, o2, e2) in zip(whole, again):
+        assert torch.equal(o1, o2)
+        for f in _STATE_FIELDS:
+            assert torch.equal(getattr(s1, f), getattr(s2, f)), f
+    for e in range(b):
+        alone = _step_all(env, seeds[e:e + 1], actions[:, e:e + 1])
+        for k, (s1, o1, e1) in enumerate(alone):
+            s2, o2, e2 = whole[k]
+            assert torch.equal(o1[0], o2[e]), (e, k)
+            for f in _STATE_FIELDS:
+                assert torch.equal(getattr(s1, f)[0], getattr(s2, f)[e]), (f, e, k)
+            if e1 is not None:
+                for f in _EVENT_FIELDS:
+                    assert torch.equal(getattr(e1, f)[0], getattr(e2, f)[e]), (f, e, k)
+        # after its end, the episode stays frozen inside the batch
+        last = alone[-1][0]
+        for s2, _, _ in whole[len(alone):]:
+            assert torch.equal(s2.pos[e], last.pos[0]) and torch.equal(s2.running[e], last.running[0])
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -178,8 +235,8 @@ def test_batch_equals_single_episodes_and_is_repeatable(case):
     seeds = torch.arange(SEED0, SEED0 + b, dtype=torch.int64)
     gen = torch.Generator().manual_seed(11)
     actions = torch.rand(scene.n_steps + 1, b, scene.n_def, 5, generator=gen, dtype=DT)
-    whole = play(env, _replay_policy(actions), seeds, reward, keep_terms=True)
-    again = play(env, _replay_policy(actions), seeds, reward, keep_terms=True)
+    whole = _play(env, _replay_policy(actions), seeds, reward)
+    again = _play(env, _replay_policy(actions), seeds, reward)
     for name in ("success", "completion_time", "team_fitness", "member_fitness",
                  "team_reward_full", "team_reward"):
         assert torch.equal(getattr(whole, name), getattr(again, name)), name
@@ -187,12 +244,16 @@ def test_batch_equals_single_episodes_and_is_repeatable(case):
         assert torch.equal(x, y)
     assert torch.equal(whole.final_state.pos, again.final_state.pos)
     for e in range(b):
-        one = play(env, _replay_policy(actions[:, e:e + 1]), seeds[e:e + 1], reward,
-                   keep_terms=True)
+        one = _play(env, _replay_policy(actions[:, e:e + 1]), seeds[e:e + 1], reward)
         k = one.terms.usual.shape[1]
         for name in ("success", "completion_time", "team_fitness", "member_fitness",
-                     "team_reward_full", "team_reward", "damaged_intruders"):
+                     "damaged_intruders", "arrived_intruders", "surviving_defenders"):
             assert torch.equal(getattr(one, name)[0], getattr(whole, name)[e]), (name, e)
+        # R_T is a sum over the batch's padded step axis, so its rounding may depend on
+        # the padding length (the summed terms themselves are compared exactly below).
+        for name in ("team_reward_full", "team_reward"):
+            x, y = float(getattr(one, name)[0]), float(getattr(whole, name)[e])
+            assert x == pytest.approx(y, rel=1e-13, abs=1e-12), (name, e)
         for name in ("usual", "change", "revised", "sharp", "mask"):
             x = getattr(one.terms, name)[0]
             y = getattr(whole.terms, name)[e]

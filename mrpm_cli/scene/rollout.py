@@ -62,7 +62,7 @@ def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
         usual.append(usual_reward(state.pos, state.running, state.arrived, cfg, reward,
                                   env.center))
         sharp.append(step_sharp_values(ev.nearest, ev.intercepted_by, ev.arrived,
-                                       ev.def_damaged, state.step, cfg, reward))
+                                       ev.def_damaged, state.step, cfg, reward, env.dtype))
         mask.append(ev.def_alive)
         if trace is not None:
             trace.pos.append(state.pos)

@@ -1,0 +1,58 @@
+"""The `mrpm` application: registers the commands and turns bad input into exit code 2."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+import typer
+
+from ..config import ConfigError
+from .evaluate import evaluate
+from .validate import validate_intruders
+
+app = typer.Typer(
+    name="mrpm", no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    help="Multi-agent region protection: the MRPE scene, scripted defenders, and the MRPM "
+         "learners of the paper (DE + MADDPG with elite selection).")
+app.command("evaluate", short_help="Success rate and outcomes of scripted defenders over N held-out episodes.")(evaluate)
+app.command("validate-intruders", short_help="The paper's Fig. 3: do intruders reach the region against weak defenders?")(validate_intruders)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from ..runs.folder import package_version
+
+        typer.echo(f"mrpm {package_version()}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")) -> None:
+    """Multi-agent region protection experiments."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: user errors print one line on stderr and exit 2."""
+    command = typer.main.get_command(app)
+    try:
+        result = command.main(args=argv, prog_name="mrpm", standalone_mode=False)
+    except ConfigError as exc:
+        print(f"mrpm: error: {exc}", file=sys.stderr)
+        return 2
+    except click.exceptions.Abort:
+        print("mrpm: aborted", file=sys.stderr)
+        return 130
+    except click.ClickException as exc:
+        print(f"mrpm: error: {exc.format_message()}", file=sys.stderr)
+        return 2
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    return result if isinstance(result, int) else 0
+
+
+def run() -> None:
+    """Console-script entry point."""
+    sys.exit(main())

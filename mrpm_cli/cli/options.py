@@ -1,0 +1,42 @@
+"""Options shared by several commands, declared once."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..config import Config, build_config
+from ..device import resolve_device, set_threads
+
+Case = Annotated[Optional[str], typer.Option("--case", metavar="NvM", help="Team sizes NvM, e.g. 2v3 or 3v5 (overrides the preset's).")]
+Preset = Annotated[Optional[str], typer.Option("--preset", metavar="NAME|PATH", help="Preset name in presets/ (2v3, 3v5, paper, smoke) or a path to a YAML file. Default: the case's preset if one exists, else 2v3.")]
+Set = Annotated[Optional[list[str]], typer.Option("--set", metavar="SECTION.KEY=VALUE", help="Override one field, section.key=value (repeatable), e.g. --set scene.d_col=3.")]
+Seed = Annotated[int, typer.Option("--seed", min=0, help="Evaluation seed; its episodes never overlap training episodes.")]
+Device = Annotated[str, typer.Option("--device", metavar="DEVICE", help="cpu, cuda, cuda:N or auto.")]
+Threads = Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default: torch's choice).")]
+Json = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout instead of a table.")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
+Out = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Run folder to write (default: $MRPM_RUNS_DIR or runs/, then a name from the arguments).")]
+
+
+def load_config(preset: str | None, case: str | None, overrides: list[str] | None) -> Config:
+    """The case's own preset when it has one (2v3, 3v5), else the default."""
+    from ..config import PRESETS_DIR, parse_case
+
+    if preset is None and case is not None:
+        n_def, n_int = parse_case(case)
+        if (PRESETS_DIR / f"{n_def}v{n_int}.yaml").is_file():
+            preset = f"{n_def}v{n_int}"
+    return build_config(preset, case, overrides or ())
+
+
+def setup_compute(device: str, threads: int | None):
+    set_threads(threads)
+    return resolve_device(device)
+
+
+def emit_json(obj) -> None:
+    typer.echo(json.dumps(obj, indent=None, allow_nan=False))

@@ -1,0 +1,100 @@
+"""Playing many episodes with a fixed policy and summarising them (SPEC §5)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+
+from . import rng
+from .config import Config
+from .progress import progress_bar
+from .scene import MRPE
+from .scene.rollout import EpisodeResults, Policy, play
+
+# Per-episode metrics stored in eval.h5, in this order.
+EPISODE_COLUMNS = ("seed", "success", "damaged_intruders", "arrived_intruders",
+                   "surviving_defenders", "completion_time", "team_fitness",
+                   "team_reward_full", "team_reward", "member_fitness")
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def episode_columns(results: EpisodeResults) -> dict[str, np.ndarray]:
+    """The per-episode metrics of one batch as numpy columns."""
+    return {
+        "seed": results.seeds.cpu().numpy(),
+        "success": results.success.cpu().numpy(),
+        "damaged_intruders": results.damaged_intruders.to(torch.int16).cpu().numpy(),
+        "arrived_intruders": results.arrived_intruders.to(torch.int16).cpu().numpy(),
+        "surviving_defenders": results.surviving_defenders.to(torch.int16).cpu().numpy(),
+        "completion_time": results.completion_time.float().cpu().numpy(),
+        "team_fitness": results.team_fitness.float().cpu().numpy(),
+        "team_reward_full": results.team_reward_full.float().cpu().numpy(),
+        "team_reward": results.team_reward.float().cpu().numpy(),
+        "member_fitness": results.member_fitness.float().cpu().numpy(),
+    }
+
+
+@dataclass(frozen=True)
+class Summary:
+    """What `mrpm evaluate` reports."""
+
+    episodes: int
+    successes: int
+    success_rate: float
+    ci_low: float
+    ci_high: float
+    mean_damaged_intruders: float
+    mean_surviving_defenders: float
+    mean_completion_time: float
+    mean_team_fitness: float
+    mean_team_reward: float
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def summarise_columns(cols: dict[str, np.ndarray]) -> Summary:
+    n = int(len(cols["success"]))
+    wins = int(cols["success"].sum())
+    low, high = wilson_interval(wins, n)
+    return Summary(episodes=n, successes=wins, success_rate=wins / n, ci_low=low, ci_high=high,
+                   mean_damaged_intruders=float(cols["damaged_intruders"].mean()),
+                   mean_surviving_defenders=float(cols["surviving_defenders"].mean()),
+                   mean_completion_time=float(cols["completion_time"].mean()),
+                   mean_team_fitness=float(cols["team_fitness"].mean()),
+                   mean_team_reward=float(cols["team_reward_full"].mean()))
+
+
+def evaluate_policy(cfg: Config, make_policy: Callable[[MRPE], Policy], episodes: int,
+                    seed: int, device: torch.device, quiet: bool = False,
+                    label: str = "evaluate") -> tuple[Summary, dict[str, np.ndarray]]:
+    """Play ``episodes`` held-out episodes (evaluation seed space) in batches of
+    ``cfg.eval.batch_size``; returns the summary and every episode's metrics."""
+    env = MRPE(cfg.scene, device)
+    policy = make_policy(env)
+    parts: list[dict[str, np.ndarray]] = []
+    wins = 0
+    with progress_bar(label, episodes, quiet) as bar:
+        for start in range(0, episodes, cfg.eval.batch_size):
+            count = min(cfg.eval.batch_size, episodes - start)
+            seeds = rng.eval_seeds(seed, start, count, device)
+            cols = episode_columns(play(env, policy, seeds, cfg.reward))
+            parts.append(cols)
+            wins += int(cols["success"].sum())
+            bar.advance(count, f"SR {wins / (start + count):.2%}")
+    merged = {k: np.concatenate([p[k] for p in parts]) for k in EPISODE_COLUMNS}
+    return summarise_columns(merged), merged

@@ -1,0 +1,508 @@
+"""Hand-made (scripted) defender policies, batched over episodes.
+
+Every policy is built as ``Policy(scene_cfg)`` and called as ``policy(state, obs)``; it
+returns (B, n_def, 5) actions in [0, 1] (up, down, left, right, stop) on the state's
+device and dtype. They read the true scene state (positions, velocities, Run flags), not
+the observation, and never loop in Python over episodes, defenders or intruders.
+
+- ``static``: defenders stand still (paper Fig. 3, "static defenders").
+- ``drift``: the paper's inefficient defenders (Fig. 3): attracted to the nearest running
+  intruder with acceleration and speed limited to 1, by velocity control.
+- ``greedy``: each defender chases its nearest running intruder at full speed, aiming at
+  the lead-pursuit intercept point against the intruder's current velocity.
+- ``assign``: the strongest hand-made team. Every step it enumerates every ordered
+  split of the intruders into one chain per defender (a defender intercepts its chain
+  in order), predicts every chain's intercept times with a kinematic model of both
+  sides, scores each plan by its worst urgency slack (the intruder's predicted arrival
+  time minus its predicted interception time) and its total time, and makes each
+  defender pursue the first running intruder of its chain in the best plan. A
+  predictive separation term keeps defenders clear of each other.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import torch
+
+from ..config import SceneConfig
+
+__all__ = ["SCRIPTED", "Assign", "Drift", "Greedy", "Static", "accel_to_action",
+           "make_scripted"]
+
+_BIG = 1e6  # a time (s) no episode reaches: "never" in slack and time computations
+
+
+def accel_to_action(acc: torch.Tensor, a_max: float) -> torch.Tensor:
+    """A desired acceleration (..., 2) -> 5 action values (up, down, left, right, stop).
+
+    The scene maps actions back by a = a_max (right - left, up - down), so any
+    acceleration of norm <= a_max is reproduced exactly; "stop" is always 0.
+    """
+    a = acc / a_max
+    ax, ay = a[..., 0], a[..., 1]
+    zero = torch.zeros_like(ax)
+    out = torch.stack([ay.clamp(min=0), (-ay).clamp(min=0), (-ax).clamp(min=0),
+                       ax.clamp(min=0), zero], dim=-1)
+    return out.clamp(0.0, 1.0)
+
+
+def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+
+
+def _norm(v: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
+    """|v| over a last axis of size 2 (much faster on CPU than linalg.vector_norm)."""
+    n = torch.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
+    return n[..., None] if keepdim else n
+
+
+def unit(v: torch.Tensor, eps: float = 1e-12) -> torch.Tensor:
+    """geometry.unit for 2-vectors: v / |v|, and zero for a zero vector."""
+    n = _norm(v, keepdim=True)
+    return torch.where(n > eps, v / n.clamp(min=eps), torch.zeros_like(v))
+
+
+def clip_norm(v: torch.Tensor, limit: float) -> torch.Tensor:
+    """geometry.clip_norm for 2-vectors: scale v down to norm ``limit`` where longer."""
+    return v * torch.clamp(limit / _norm(v, keepdim=True).clamp(min=1e-12), max=1.0)
+
+
+def _lead_time(r: torch.Tensor, u: torch.Tensor, speed: float) -> torch.Tensor:
+    """Smallest t >= 0 with |r + u t| = speed * t: a pursuer at constant ``speed``
+    against a target at relative position r (..., 2) moving with constant velocity u.
+    Where the target is as fast as the pursuer, the plain distance / speed."""
+    a = speed * speed - _dot(u, u)
+    b = _dot(r, u)
+    c = _dot(r, r)
+    ok = a > 1e-9
+    t = (b + torch.sqrt((b * b + a * c).clamp(min=0))) / torch.where(ok, a, torch.ones_like(a))
+    return torch.where(ok, t, torch.sqrt(c) / speed).clamp(min=0)
+
+
+def _fill(a: torch.Tensor, e: torch.Tensor, a_max: float) -> torch.Tensor:
+    """a (..., 2) of norm <= a_max plus s * e (e a unit vector, s >= 0) of norm a_max: the
+    spare actuator budget spent along e."""
+    ae = _dot(a, e)
+    s = -ae + torch.sqrt((ae * ae - _dot(a, a) + a_max * a_max).clamp(min=0))
+    return clip_norm(a + s[..., None] * e, a_max)
+
+
+class _Scripted:
+    """Shared plumbing: the state split into defenders and intruders."""
+
+    def __init__(self, scene_cfg: SceneConfig):
+        self.cfg = scene_cfg
+        self.nd, self.m = scene_cfg.n_def, scene_cfg.n_int
+
+    def _center(self, like: torch.Tensor) -> torch.Tensor:
+        return torch.tensor(self.cfg.center, device=like.device, dtype=like.dtype)
+
+    def _split(self, state):
+        nd = self.nd
+        return (state.pos[:, :nd], state.vel[:, :nd], state.running[:, :nd],
+                state.pos[:, nd:], state.vel[:, nd:], state.running[:, nd:])
+
+    def _nearest(self, dp: torch.Tensor, ip: torch.Tensor, irun: torch.Tensor):
+        """Index (B, n_def) of each defender's nearest running intruder and whether any."""
+        d = _norm(ip[:, None] - dp[:, :, None])  # (B, nd, M)
+        d = torch.where(irun[:, None], d, torch.full_like(d, torch.inf))
+        return d.argmin(-1), irun.any(-1, keepdim=True).expand(-1, self.nd)
+
+    def _velocity_control(self, v_des: torch.Tensor, vel: torch.Tensor,
+                          a_limit: float) -> torch.Tensor:
+        return clip_norm((v_des - vel) / self.cfg.dt, a_limit)
+
+
+class Static(_Scripted):
+    """Defenders stand still: every action value 0."""
+
+    def __call__(self, state, obs):
+        b = state.pos.shape[0]
+        return torch.zeros(b, self.nd, 5, device=state.pos.device, dtype=state.pos.dtype)
+
+
+class Drift(_Scripted):
+    """The paper's inefficient defenders: toward the nearest running intruder, with
+    acceleration and speed limited to ``a_limit`` and ``v_limit`` (paper: 1 and 1) by
+    velocity control; they brake to rest when no intruder runs."""
+
+    def __init__(self, scene_cfg: SceneConfig, a_limit: float = 1.0, v_limit: float = 1.0):
+        super().__init__(scene_cfg)
+        self.a_limit, self.v_limit = a_limit, v_limit
+
+    def __call__(self, state, obs):
+        dp, dv, _, ip, _, irun = self._split(state)
+        idx, any_run = self._nearest(dp, ip, irun)
+        target = ip.gather(1, idx[..., None].expand(-1, -1, 2))
+        v_des = unit(target - dp) * self.v_limit * any_run[..., None]
+        acc = self._velocity_control(v_des, dv, min(self.a_limit, self.cfg.def_a_max))
+        return accel_to_action(acc, self.cfg.def_a_max)
+
+
+class Greedy(_Scripted):
+    """Each defender chases its nearest running intruder: full speed toward the lead
+    intercept point (constant-velocity prediction of the intruder, pursuer at v_max),
+    by velocity control at full acceleration. No coordination, no collision avoidance."""
+
+    def __call__(self, state, obs):
+        cfg = self.cfg
+        dp, dv, _, ip, iv, irun = self._split(state)
+        idx, any_run = self._nearest(dp, ip, irun)
+        g = idx[..., None].expand(-1, -1, 2)
+        tp, tv = ip.gather(1, g), iv.gather(1, g)
+        r = tp - dp
+        t = _lead_time(r, tv, cfg.def_v_max)
+        v_des = unit(r + tv * t[..., None]) * cfg.def_v_max * any_run[..., None]
+        acc = self._velocity_control(v_des, dv, cfg.def_a_max)
+        return accel_to_action(acc, cfg.def_a_max)
+
+
+# ---------------------------------------------------------------------------- assign
+
+def _sequence_tree(m: int, max_len: int):
+    """Every ordered sequence of distinct intruders of length 0..max_len, level by level.
+
+    Returns (levels, index, elems): ``levels[k]`` = (parent ids within level k-1, last
+    intruder) for the sequences of length k (k >= 1); ``index`` maps a sequence (tuple)
+    to its flat id (level 0 first, then level 1, ...); ``elems`` (S, max_len) the
+    intruders of each flat sequence, padded with -1."""
+    seqs = [[()]]
+    levels = [None]
+    for k in range(1, max_len + 1):
+        prev = {s: i for i, s in enumerate(seqs[-1])}
+        cur, parent, last = [], [], []
+        for s in seqs[-1]:
+            for j in range(m):
+                if j not in s:
+                    cur.append(s + (j,))
+                    parent.append(prev[s])
+                    last.append(j)
+        seqs.append(cur)
+        levels.append((parent, last))
+    flat = [s for level in seqs for s in level]
+    index = {s: i for i, s in enumerate(flat)}
+    elems = [list(s) + [-1] * (max_len - len(s)) for s in flat]
+    return levels, index, elems
+
+
+def _plans(n_def: int, m: int, min_part: int):
+    """Every ordered split of the m intruders into n_def chains (each chain at least
+    ``min_part`` long): a list of n_def-tuples of sequences."""
+    out = []
+    for perm in itertools.permutations(range(m)):
+        for cuts in itertools.combinations_with_replacement(range(m + 1), n_def - 1):
+            bounds = (0,) + cuts + (m,)
+            parts = [perm[bounds[d]:bounds[d + 1]] for d in range(n_def)]
+            if min(len(p) for p in parts) >= min_part:
+                out.append(tuple(parts))
+    return out
+
+
+class Assign(_Scripted):
+    """Coordinated defenders: plan enumeration over intercept chains, re-planned every step.
+
+    Model (all times from now):
+
+    - Intruder j is predicted to fly straight at the region at its top speed u = v_max,int,
+      starting ``(u - v_r)^2 / (2 a_max,int)`` behind its position (the distance it loses
+      while accelerating from its current radial speed v_r). Its predicted arrival time
+      A_j is when that point reaches the region's edge.
+    - A defender starting at P with velocity w and cruising at speed s needs the time tau
+      with |x_j(t0 + tau) - P| = s tau - |s d - w|^2 / (2 a_max) (d the direction of the
+      intercept point): the cruise minus the distance lost turning / changing speed; exact
+      for straight-line accelerations. After an interception the defender goes on from the
+      intercept point with velocity s d.
+    - A plan gives each defender a chain of intruders (the first leg flown at one of
+      ``approach_speeds``, the later ones at v_max: a slower approach turns more cheaply
+      toward the next intruder); the slack of intruder j is A_j - (its interception time).
+      The plan's score is ``min(worst slack, slack_cap) - makespan_weight * makespan -
+      total_weight * sum of interception times`` (+ ``keep_bonus`` if every defender keeps
+      its previous target, against swapping back and forth), and the best plan is flown.
+
+    Control: the time-to-go t_go is the larger of the model's leg time and the first time
+    the coasting miss r + (u - v) t is coverable by a_max alone (0.5 a_max t^2); the aim
+    point is r + u t_go with the model's intruder velocity far away and the measured one
+    within ``near_dist``. ``guidance="zem"``: a = N (aim - v t_go) / t_go^2 (zero-effort-miss,
+    N = ``guidance_gain``), the rest of the a_max budget spent toward the aim up to the
+    leg's cruise speed; ``"pursuit"``: velocity control toward aim / t_go. A defender with no
+    running intruder in its chain (``idle="chase"``) backs up on the running intruder it
+    reaches first, or (``"guard"``) parks ``guard_radius`` from the centre toward the most
+    urgent intruder. Separation: for each pair of defenders the closest approach within
+    ``avoid_horizon`` s (with this step's intended accelerations) is predicted; below
+    ``avoid_dist`` each adds ``avoid_gain * a_max * danger`` away from the other (danger in
+    [0, 1], 1 at contact), and the sum is clipped to a_max.
+    """
+
+    def __init__(self, scene_cfg: SceneConfig, slack_cap: float = 4.0,
+                 makespan_weight: float = 0.05, total_weight: float = 0.02,
+                 keep_bonus: float = 0.3, near_dist: float = 25.0,
+                 approach_speeds: tuple[float, ...] | float = (12.0,),
+                 guidance: str = "zem", guidance_gain: float = 3.0,
+                 idle: str = "chase", guard_radius: float = 20.0,
+                 avoid_dist: float = 6.0, avoid_horizon: float = 1.0, avoid_gain: float = 3.0,
+                 max_plans: int = 20000):
+        super().__init__(scene_cfg)
+        if guidance not in ("zem", "pursuit"):
+            raise ValueError(f"assign: guidance must be 'zem' or 'pursuit', not {guidance!r}")
+        if idle not in ("chase", "guard"):
+            raise ValueError(f"assign: idle must be 'chase' or 'guard', not {idle!r}")
+        if isinstance(approach_speeds, (int, float)):
+            approach_speeds = (float(approach_speeds),)
+        self.slack_cap = slack_cap
+        self.makespan_weight = makespan_weight
+        self.total_weight = total_weight
+        self.keep_bonus = keep_bonus
+        self.near_dist = near_dist
+        self.approach_speeds = tuple(min(float(v), scene_cfg.def_v_max) for v in approach_speeds)
+        self.guidance = guidance
+        self.guidance_gain = guidance_gain
+        self.idle = idle
+        self.guard_radius = guard_radius
+        self.avoid_dist = avoid_dist
+        self.avoid_horizon = avoid_horizon
+        self.avoid_gain = avoid_gain
+        nd, m = self.nd, self.m
+        # Every defender's chain holds at least one intruder (when there are enough): a
+        # defender is idle only once its chain's intruders are all done.
+        min_part = 1 if m >= nd else 0
+        n_plans = math.factorial(m) * math.comb(m - 1 if min_part else m + nd - 1, nd - 1)
+        if n_plans > max_plans:
+            raise ValueError(f"assign: case {scene_cfg.case} has {n_plans} plans, more than "
+                             f"max_plans={max_plans}")
+        self._max_len = m - (nd - 1) * min_part
+        levels, index, elems = _sequence_tree(m, self._max_len)
+        plans = _plans(nd, m, min_part)
+        self._levels = levels
+        self._plan_seq = [[index[p[d]] for d in range(nd)] for p in plans]  # (P, nd)
+        self._n_seq = len(elems)
+        self._cache: dict = {}
+        self._memory = None  # (seeds, step, targets) of the last call, for hysteresis
+        self.last_worst_slack = None  # diagnostics: the flown plan's predicted worst slack
+
+    def _tables(self, device, dtype):
+        key = (device, dtype)
+        if key not in self._cache:
+            lv = [None] + [(torch.tensor(p, device=device), torch.tensor(j, device=device))
+                           for p, j in self._levels[1:]]
+            plan_seq = torch.tensor(self._plan_seq, device=device)  # (P, nd)
+            plan_rows = (plan_seq + self._n_seq * torch.arange(self.nd, device=device)).T
+            speeds = torch.tensor(self.approach_speeds, device=device, dtype=dtype)
+            grid = torch.logspace(math.log10(self.cfg.dt / 2), math.log10(2 * self.cfg.horizon),
+                                  64, device=device, dtype=dtype)
+            self._cache[key] = (lv, plan_seq, plan_rows.reshape(-1), speeds, grid)
+        return self._cache[key]
+
+    # -------------------------------------------------------------- the models
+    def _intruder_model(self, ip, iv, center):
+        """Straight flight at the region: start point q, velocity u, arrival time A."""
+        cfg = self.cfg
+        u = cfg.int_v_max
+        e_in = unit(center - ip)
+        r0 = _norm(ip - center)
+        v_r = _dot(iv, e_in)
+        lag = (u - v_r).clamp(min=0) ** 2 / (2 * cfg.int_a_max)
+        q = ip - e_in * lag[..., None]
+        arrive = ((r0 + lag - cfg.region_radius) / u).clamp(min=0)
+        return q, e_in * u, arrive
+
+    def _leg(self, r, u, w, speed):
+        """Time to intercept a target at relative position r (..., 2) with velocity u,
+        starting with velocity w and cruising at ``speed`` (float or broadcastable
+        tensor); and the intercept point relative to the start."""
+        am = self.cfg.def_a_max
+        d = unit(r)
+        tau = None
+        for _ in range(2):  # the turning loss depends on the intercept direction
+            sd = d * speed[..., None] if torch.is_tensor(speed) else d * speed
+            loss = _dot(sd - w, sd - w) / (2 * am)
+            a = _dot(u, u) - speed * speed  # < 0 while the defender is the faster
+            b = 2 * (_dot(r, u) + speed * loss)
+            c = _dot(r, r) - loss * loss
+            disc = (b * b - 4 * a * c).clamp(min=0)
+            a = torch.where(a < -1e-6, a, torch.full_like(a, -1e-6))
+            tau = ((-b - torch.sqrt(disc)) / (2 * a)).clamp(min=0, max=_BIG)
+            tau = torch.maximum(tau, loss / speed)
+            aim = r + u * tau[..., None]
+            d = torch.where(_dot(aim, aim)[..., None] > 1e-12, unit(aim), d)
+        return tau, r + u * tau[..., None]
+
+    def _coast_time(self, r, w, grid):
+        """The first t on ``grid`` (refined linearly) with |r + w t| <= 0.5 a_max t^2."""
+        am = self.cfg.def_a_max
+        zem = r[..., None, :] + w[..., None, :] * grid[:, None]  # (..., K, 2)
+        gap = 0.5 * am * grid * grid - _norm(zem)  # >= 0: coverable
+        ok = gap >= 0
+        last = torch.full_like(ok[..., 0], grid.shape[0] - 1, dtype=torch.long)
+        k = torch.where(ok.any(-1), ok.to(torch.int8).argmax(-1), last)
+        k0 = (k - 1).clamp(min=0)
+        g1, g0 = gap.gather(-1, k[..., None])[..., 0], gap.gather(-1, k0[..., None])[..., 0]
+        t1, t0 = grid[k], grid[k0]
+        frac = torch.where(g1 - g0 > 1e-9, -g0 / (g1 - g0).clamp(min=1e-9),
+                           torch.ones_like(g1)).clamp(0, 1)
+        return torch.where(k > 0, t0 + frac * (t1 - t0), t1)
+
+    # -------------------------------------------------------------- the plan
+    def _plan(self, dp, dv, dalive, q, u, arrive, irun, prev_targets):
+        """The best plan: per defender the first running intruder of its chain (B, n_def),
+        -1 where the chain has none, and the cruise speed of that leg (B, n_def).
+        Tensors are laid out sequence-first, batch-last, (n_k, n_speed, n_def, B, ...), so
+        that the tree and plan gathers copy whole rows."""
+        b = dp.shape[0]
+        nd = self.nd
+        vm = self.cfg.def_v_max
+        lv, plan_seq, plan_rows, speeds, _ = self._tables(dp.device, dp.dtype)
+        ns = speeds.shape[0]
+        sp = speeds[None, :, None, None]  # (1, ns, 1, 1)
+        qT, uT = q.transpose(0, 1), u.transpose(0, 1)  # (M, B, 2)
+        aT, rT = arrive.T, irun.T  # (M, B)
+        alive = dalive.T[None, None]  # (1, 1, nd, B)
+        shape0 = (1, ns, nd, b)
+        pos = [dp.transpose(0, 1)[None, None].expand(*shape0, 2)]
+        vel = [dv.transpose(0, 1)[None, None].expand(*shape0, 2)]
+        t = [torch.zeros(shape0, device=dp.device, dtype=dp.dtype)]
+        slack = [torch.full_like(t[0], _BIG)]
+        total = [torch.zeros_like(t[0])]
+        first = [torch.full(shape0, -1, device=dp.device, dtype=torch.long)]
+        for k in range(1, self._max_len + 1):
+            parent, last = lv[k]
+            p0, w0, t0 = pos[-1][parent], vel[-1][parent], t[-1][parent]
+            f0 = first[-1][parent]
+            qj, uj = qT[last][:, None, None], uT[last][:, None, None]  # (n_k, 1, 1, B, 2)
+            aj, rj = aT[last][:, None, None], rT[last][:, None, None]  # (n_k, 1, 1, B)
+            speed = torch.where(f0 < 0, sp, torch.full_like(sp, vm))  # first leg: options
+            tau, aim = self._leg(qj + uj * t0[..., None] - p0, uj, w0, speed)
+            rj = rj.expand_as(tau)
+            t_new = torch.where(rj, t0 + tau, t0)
+            s_new = torch.where(rj, aj - t_new, torch.full_like(t_new, _BIG))
+            s_new = torch.where(alive | ~rj, s_new, torch.full_like(s_new, -_BIG))
+            pos.append(torch.where(rj[..., None], p0 + aim, p0))
+            vel.append(torch.where(rj[..., None], unit(aim) * speed[..., None], w0))
+            t.append(t_new)
+            slack.append(torch.minimum(slack[-1][parent], s_new))
+            total.append(total[-1][parent] + torch.where(rj, t_new, torch.zeros_like(t_new)))
+            first.append(torch.where((f0 < 0) & rj, last[:, None, None, None].expand_as(f0), f0))
+        # Per sequence, the best first-leg speed by the sequence's own score.
+        slack_s, t_s, total_s = (torch.cat(x, 0) for x in (slack, t, total))  # (S, ns, nd, B)
+        own = (slack_s.clamp(max=self.slack_cap) - self.makespan_weight * t_s
+               - self.total_weight * total_s)
+        pick = own.argmax(1, keepdim=True)  # (S, 1, nd, B)
+        slack_s, t_s, total_s = (x.gather(1, pick)[:, 0] for x in (slack_s, t_s, total_s))
+        first_s = torch.cat(first, 0)[:, 0]  # (S, nd, B): the same for every speed
+        speed_s = speeds[pick[:, 0]]  # (S, nd, B)
+        # Per sequence (S, nd, B) -> rows (3, nd * S, B): every plan gathers whole rows.
+        metrics = torch.stack([slack_s, t_s, total_s], 0)
+        s_count = metrics.shape[1]
+        rows = metrics.transpose(1, 2).reshape(3, nd * s_count, b)[:, plan_rows]
+        rows = rows.reshape(3, nd, -1, b)  # (3, nd, P, B)
+        worst = rows[0].amin(0)  # (P, B)
+        makespan = rows[1].amax(0)
+        tot = rows[2].sum(0)
+        score = (worst.clamp(max=self.slack_cap) - self.makespan_weight * makespan
+                 - self.total_weight * tot)
+        if prev_targets is not None and self.keep_bonus != 0:
+            f_rows = first_s.transpose(0, 1).reshape(nd * s_count, b)[plan_rows]
+            f_rows = f_rows.reshape(nd, -1, b)  # (nd, P, B)
+            pt = prev_targets.T[:, None]  # (nd, 1, B)
+            keep = ((f_rows == pt) | (pt < 0) | (f_rows < 0)).all(0)
+            score = score + self.keep_bonus * keep.to(score.dtype)
+        best = score.argmax(0)  # (B,)
+        self.last_worst_slack = worst.gather(0, best[None])[0]
+        seq = plan_seq[best].T  # (nd, B)
+        d_idx = torch.arange(nd, device=dp.device)[:, None]
+        b_idx = torch.arange(b, device=dp.device)[None]
+        return first_s[seq, d_idx, b_idx].T, speed_s[seq, d_idx, b_idx].T
+
+    # -------------------------------------------------------------- control
+    def __call__(self, state, obs):
+        cfg = self.cfg
+        vm, am = cfg.def_v_max, cfg.def_a_max
+        dp, dv, dalive, ip, iv, irun = self._split(state)
+        center = self._center(dp)
+        grid = self._tables(dp.device, dp.dtype)[4]
+        q, u, arrive = self._intruder_model(ip, iv, center)
+        prev = None
+        mem = self._memory
+        if (mem is not None and mem[1] + 1 == state.step and mem[0].shape == state.seeds.shape
+                and bool((mem[0] == state.seeds).all())):
+            prev = torch.where(irun.gather(1, mem[2].clamp(min=0)), mem[2],
+                               torch.full_like(mem[2], -1))
+        targets, speed = self._plan(dp, dv, dalive, q, u, arrive, irun, prev)
+        self._memory = (state.seeds, state.step, targets)
+        if self.idle == "chase":  # back up: the running intruder this defender reaches first
+            tau, _ = self._leg(q[:, None] - dp[:, :, None], u[:, None], dv[:, :, None], vm)
+            tau = torch.where(irun[:, None], tau, torch.full_like(tau, torch.inf))
+            backup = torch.where(irun.any(-1, keepdim=True), tau.argmin(-1),
+                                 torch.full_like(targets, -1))
+            speed = torch.where(targets >= 0, speed, torch.full_like(speed, vm))
+            targets = torch.where(targets >= 0, targets, backup)
+        has = targets >= 0
+        g = targets.clamp(min=0)[..., None].expand(-1, -1, 2)
+        tq, tu, tp, tv = q.gather(1, g), u.gather(1, g), ip.gather(1, g), iv.gather(1, g)
+        # Time-to-go and aim: the model's intruder far away, the measured one up close.
+        r = tp - dp
+        near = _norm(r, keepdim=True) < self.near_dist
+        r_t = torch.where(near, r, tq - dp)
+        u_t = torch.where(near, tv, tu)
+        t_leg, _ = self._leg(r_t, u_t, dv, speed)
+        t_go = torch.maximum(t_leg, self._coast_time(r_t, u_t - dv, grid)).clamp(min=cfg.dt)
+        aim = r_t + u_t * t_go[..., None]
+        if self.guidance == "zem":
+            zem = aim - dv * t_go[..., None]
+            a_zem = clip_norm(self.guidance_gain * zem / (t_go * t_go)[..., None], am)
+            e = unit(aim)
+            # Spend the spare budget toward the aim, up to the leg's cruise speed.
+            spare = _fill(a_zem, e, am) - a_zem
+            room = ((speed - _dot(dv, e)) / cfg.dt).clamp(min=0)
+            a_chase = a_zem + clip_norm(spare, room[..., None])
+        else:
+            a_chase = self._velocity_control(clip_norm(aim / t_go[..., None], vm), dv, am)
+        # Guard: park between the region and the most urgent running intruder.
+        urgent = torch.where(irun, arrive, torch.full_like(arrive, torch.inf)).argmin(-1)
+        up = ip.gather(1, urgent[:, None, None].expand(-1, 1, 2))  # (B, 1, 2)
+        guard = center + unit(up - center) * self.guard_radius
+        to_g = guard - dp
+        dist_g = _norm(to_g, keepdim=True)
+        v_guard = unit(to_g) * torch.minimum(torch.sqrt(2 * am * dist_g), torch.full_like(
+            dist_g, vm)) * irun.any(-1)[:, None, None]
+        acc = torch.where(has[..., None], a_chase, self._velocity_control(v_guard, dv, am))
+        acc = self._separate(acc, dp, dv, dalive)
+        return accel_to_action(acc, am)
+
+    def _separate(self, acc, dp, dv, dalive):
+        cfg = self.cfg
+        nd = self.nd
+        if nd < 2:
+            return acc
+        v_next = clip_norm(dv + acc * cfg.dt, cfg.def_v_max)
+        r = dp[:, None] - dp[:, :, None]  # (B, i, k, 2): p_k - p_i
+        w = v_next[:, None] - v_next[:, :, None]
+        ww = _dot(w, w)
+        ts = torch.where(ww > 1e-12, -_dot(r, w) / ww.clamp(min=1e-12), torch.zeros_like(ww))
+        ts = ts.clamp(0, self.avoid_horizon)
+        close = r + w * ts[..., None]
+        dist = _norm(close)
+        danger = ((self.avoid_dist - dist) / (self.avoid_dist - cfg.d_col)).clamp(0, 1)
+        pair = dalive[:, :, None] & dalive[:, None, :] & ~torch.eye(
+            nd, dtype=torch.bool, device=dp.device)
+        danger = torch.where(pair, danger, torch.zeros_like(danger))
+        # Away from the other at closest approach; head-on, sideways (opposite per pair).
+        perp = torch.stack([-w[..., 1], w[..., 0]], -1)
+        away = torch.where((dist > 1e-6)[..., None], -unit(close), unit(perp))
+        push = (danger[..., None] * away).sum(2)
+        return clip_norm(acc + self.avoid_gain * cfg.def_a_max * push, cfg.def_a_max)
+
+
+SCRIPTED: dict[str, type] = {"static": Static, "drift": Drift, "greedy": Greedy,
+                             "assign": Assign}
+
+
+def make_scripted(name: str, scene_cfg: SceneConfig, **kwargs) -> _Scripted:
+    """The scripted policy ``name`` for ``scene_cfg``; KeyError names the known ones."""
+    try:
+        cls = SCRIPTED[name]
+    except KeyError:
+        raise KeyError(f"unknown scripted policy {name!r} (known: {', '.join(SCRIPTED)})") \
+            from None
+    return cls(scene_cfg, **kwargs)

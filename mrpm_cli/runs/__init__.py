@@ -1,0 +1,1 @@
+"""Run folders: resolved config, command line, HDF5 metrics, checkpoints."""

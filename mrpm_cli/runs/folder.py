@@ -1,0 +1,63 @@
+"""Creating and recognising run folders."""
+
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+import yaml
+
+from ..config import Config, ConfigError, to_yaml
+
+RUNS_ENV = "MRPM_RUNS_DIR"
+
+
+def runs_dir() -> Path:
+    """The default parent of run folders: $MRPM_RUNS_DIR, else ./runs."""
+    return Path(os.environ.get(RUNS_ENV, "runs"))
+
+
+def package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mrpm")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def git_sha() -> str:
+    """The source tree's commit (with -dirty if it has changes), or 'unknown'."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                             text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=root, capture_output=True, text=True, timeout=5).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return (sha + ("-dirty" if dirty.strip() else "")) if sha else "unknown"
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def prepare_run_folder(path: Path, cfg: Config, kind: str) -> Path:
+    """Create ``path`` with config.yaml, command.txt and meta.yaml (version, git SHA)."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create run folder {path}: {exc.strerror}") from None
+    _write_text_atomic(path / "config.yaml", to_yaml(cfg))
+    _write_text_atomic(path / "command.txt", shlex.join(["mrpm", *sys.argv[1:]]) + "\n")
+    meta = {"kind": kind, "mrpm_version": package_version(), "git_sha": git_sha(),
+            "created": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    _write_text_atomic(path / "meta.yaml", yaml.safe_dump(meta, sort_keys=False))
+    return path

@@ -1,0 +1,100 @@
+"""The command line as a user or a script drives it."""
+
+import json
+import subprocess
+import sys
+
+import h5py
+import pytest
+
+from mrpm_cli.cli.app import main
+
+
+def run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_evaluate_json_and_eval_file(tmp_path, capsys):
+    out_dir = tmp_path / "run"
+    code, out, err = run(["evaluate", "--baseline", "greedy", "--case", "2v3", "--episodes", "40",
+                          "--set", "eval.batch_size=16", "--out", str(out_dir), "--json", "-q"],
+                         capsys)
+    assert code == 0, err
+    report = json.loads(out)
+    for key in ("episodes", "success_rate", "ci_low", "ci_high", "mean_damaged_intruders",
+                "mean_surviving_defenders", "mean_completion_time", "mean_team_fitness",
+                "mean_team_reward"):
+        assert key in report
+    assert report["episodes"] == 40
+    assert report["ci_low"] <= report["success_rate"] <= report["ci_high"]
+    for name in ("config.yaml", "command.txt", "meta.yaml", "eval.h5"):
+        assert (out_dir / name).is_file()
+    with h5py.File(out_dir / "eval.h5") as f:
+        assert f["success"].shape == (40,)
+        assert f["member_fitness"].shape == (40, 2)
+        assert len(set(f["seed"][()].tolist())) == 40
+    assert not list(out_dir.glob("*.tmp"))
+
+
+def test_evaluate_is_repeatable(tmp_path, capsys):
+    args = ["evaluate", "--baseline", "greedy", "--case", "3v5", "--episodes", "24",
+            "--json", "-q", "--seed", "3"]
+    _, out1, _ = run(args + ["--out", str(tmp_path / "a")], capsys)
+    _, out2, _ = run(args + ["--out", str(tmp_path / "b")], capsys)
+    a, b = json.loads(out1), json.loads(out2)
+    a.pop("seconds"), b.pop("seconds"), a.pop("eval_file"), b.pop("eval_file")
+    assert a == b
+
+
+def test_validate_intruders_json(capsys):
+    code, out, err = run(["validate-intruders", "--case", "2v2", "--episodes", "16", "--json",
+                          "-q"], capsys)
+    assert code == 0, err
+    rows = json.loads(out)
+    assert [(r["defenders"], r["intruders"]) for r in rows] == [
+        ("static", "proposed"), ("static", "random"), ("drift", "proposed"), ("drift", "random")]
+    for r in rows:
+        assert set(r) == {"defenders", "intruders", "all_arrived_rate", "mean_arrived",
+                          "mean_time_all_arrived"}
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["evaluate", "--baseline", "nope"], "unknown baseline 'nope'"),
+    (["evaluate", "--baseline", "static", "--case", "2x3"], "unknown case '2x3'"),
+    (["evaluate", "--baseline", "static", "--preset", "missing.yaml"], "preset file not found"),
+    (["evaluate", "--baseline", "static", "--set", "scene.def_v_max=-2"], "must be positive"),
+    (["evaluate", "--baseline", "static", "--set", "scene.n_def=0"], "at least 1"),
+    (["evaluate", "--baseline", "static", "--episodes", "0"], "--episodes"),
+    (["evaluate", "--baseline", "static", "--bogus"], "--bogus"),
+    (["evaluate", "--baseline", "static", "--device", "tpu"], "device"),
+    (["validate-intruders", "--case", "0v3"], "unknown case"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, message, capsys, tmp_path):
+    code, out, err = run(argv + ["--out", str(tmp_path / "x")] if argv[0] == "evaluate" else argv,
+                         capsys)
+    assert code == 2
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and message in lines[0], err
+    assert "Traceback" not in err
+    assert not (tmp_path / "x").exists()  # nothing half-written
+
+
+def test_bad_preset_file_is_one_line(tmp_path, capsys):
+    preset = tmp_path / "bad.yaml"
+    preset.write_text("scene:\n  n_def: 2\n  colour: red\n")
+    code, _, err = run(["evaluate", "--baseline", "static", "--preset", str(preset)], capsys)
+    assert code == 2 and err.count("\n") == 1 and "scene.colour" in err
+
+
+def test_help_on_every_command(capsys):
+    for argv in (["--help"], ["evaluate", "--help"], ["validate-intruders", "--help"]):
+        code, out, _ = run(argv, capsys)
+        assert code == 0 and "Usage" in out
+
+
+def test_python_dash_m_entry_point():
+    proc = subprocess.run([sys.executable, "-m", "mrpm_cli", "--version"], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.startswith("mrpm ")
