@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sys
 
-import click
 import typer
 
 from ..config import ConfigError
@@ -42,14 +41,18 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"mrpm: error: {exc}", file=sys.stderr)
         return 2
-    except click.exceptions.Abort:
+    except typer.Exit as exc:
+        return exc.exit_code
+    except (typer.Abort, KeyboardInterrupt):
         print("mrpm: aborted", file=sys.stderr)
         return 130
-    except click.ClickException as exc:
-        print(f"mrpm: error: {exc.format_message()}", file=sys.stderr)
+    except typer.TyperException as exc:  # usage errors: unknown option, bad value, ...
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            print(exc.format_message(), file=sys.stderr)
+            return 2
+        message = " ".join(exc.format_message().split())
+        print(f"mrpm: error: {message}", file=sys.stderr)
         return 2
-    except click.exceptions.Exit as exc:
-        return exc.exit_code
     return result if isinstance(result, int) else 0
 
 

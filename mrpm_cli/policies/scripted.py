@@ -242,8 +242,9 @@ class Assign(_Scripted):
                  guidance: str = "zem", guidance_gain: float = 3.0,
                  idle: str = "chase", guard_radius: float = 20.0,
                  avoid_dist: float = 6.0, avoid_horizon: float = 1.0, avoid_gain: float = 3.0,
-                 max_plans: int = 20000):
+                 plan_coast_iters: int = 0, max_plans: int = 20000):
         super().__init__(scene_cfg)
+        self.plan_coast_iters = int(plan_coast_iters)
         if guidance not in ("zem", "pursuit"):
             raise ValueError(f"assign: guidance must be 'zem' or 'pursuit', not {guidance!r}")
         if idle not in ("chase", "guard"):
@@ -307,7 +308,7 @@ class Assign(_Scripted):
         arrive = ((r0 + lag - cfg.region_radius) / u).clamp(min=0)
         return q, e_in * u, arrive
 
-    def _leg(self, r, u, w, speed):
+    def _leg(self, r, u, w, speed, coast_iters: int = 0):
         """Time to intercept a target at relative position r (..., 2) with velocity u,
         starting with velocity w and cruising at ``speed`` (float or broadcastable
         tensor); and the intercept point relative to the start."""
@@ -326,6 +327,21 @@ class Assign(_Scripted):
             tau = torch.maximum(tau, loss / speed)
             aim = r + u * tau[..., None]
             d = torch.where(_dot(aim, aim)[..., None] > 1e-12, unit(aim), d)
+        if coast_iters > 0:
+            # The bounded-acceleration bound: the coasting miss r + (u - w) tau must be
+            # coverable by a_max alone, 0.5 a_max tau^2; bisection between the cruise time
+            # (where it may not hold yet) and a time where it surely holds.
+            rel = u - w
+            lo = tau
+            sr = _norm(rel)
+            hi = torch.maximum((sr + torch.sqrt(sr * sr + 2 * am * _norm(r))) / am, lo)
+            need = 0.5 * am * lo * lo < _norm(r + rel * lo[..., None])
+            for _ in range(coast_iters):
+                mid = 0.5 * (lo + hi)
+                ok = 0.5 * am * mid * mid >= _norm(r + rel * mid[..., None])
+                hi = torch.where(ok, mid, hi)
+                lo = torch.where(ok, lo, mid)
+            tau = torch.where(need, hi, tau)
         return tau, r + u * tau[..., None]
 
     def _coast_time(self, r, w, grid):
@@ -372,7 +388,8 @@ class Assign(_Scripted):
             qj, uj = qT[last][:, None, None], uT[last][:, None, None]  # (n_k, 1, 1, B, 2)
             aj, rj = aT[last][:, None, None], rT[last][:, None, None]  # (n_k, 1, 1, B)
             speed = torch.where(f0 < 0, sp, torch.full_like(sp, vm))  # first leg: options
-            tau, aim = self._leg(qj + uj * t0[..., None] - p0, uj, w0, speed)
+            tau, aim = self._leg(qj + uj * t0[..., None] - p0, uj, w0, speed,
+                                 self.plan_coast_iters)
             rj = rj.expand_as(tau)
             t_new = torch.where(rj, t0 + tau, t0)
             s_new = torch.where(rj, aj - t_new, torch.full_like(t_new, _BIG))
