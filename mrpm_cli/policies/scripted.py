@@ -245,6 +245,7 @@ class Assign(_Scripted):
                  plan_coast_iters: int = 0, max_plans: int = 20000):
         super().__init__(scene_cfg)
         self.plan_coast_iters = int(plan_coast_iters)
+        self._coast_from = 1
         if guidance not in ("zem", "pursuit"):
             raise ValueError(f"assign: guidance must be 'zem' or 'pursuit', not {guidance!r}")
         if idle not in ("chase", "guard"):
@@ -389,7 +390,7 @@ class Assign(_Scripted):
             aj, rj = aT[last][:, None, None], rT[last][:, None, None]  # (n_k, 1, 1, B)
             speed = torch.where(f0 < 0, sp, torch.full_like(sp, vm))  # first leg: options
             tau, aim = self._leg(qj + uj * t0[..., None] - p0, uj, w0, speed,
-                                 self.plan_coast_iters)
+                                 self.plan_coast_iters if k >= self._coast_from else 0)
             rj = rj.expand_as(tau)
             t_new = torch.where(rj, t0 + tau, t0)
             s_new = torch.where(rj, aj - t_new, torch.full_like(t_new, _BIG))

@@ -34,27 +34,34 @@ class EpisodeResults:
     member_fitness: torch.Tensor  # (B, n_def) F_m
     team_reward_full: torch.Tensor  # (B,) R_T under the full reward
     team_reward: torch.Tensor  # (B,) R_T under the configured variant
-    terms: RewardTerms | None  # every reward term per step, when asked for
+    terms: RewardTerms | None  # every reward term per step (kept with a record)
     final_state: SceneState
+    record: "EpisodeRecord | None" = None  # every step, when asked for
 
 
-@dataclass
-class Trace:
-    """Optional per-step record of positions and running flags, for figures and tests."""
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """Everything a learner or a figure needs from every step, stacked over the K steps
+    played; step k (1..K) takes obs[:, k-1] to obs[:, k]."""
 
-    pos: list[torch.Tensor]
-    running: list[torch.Tensor]
+    obs: torch.Tensor  # (B, K+1, n_def, 10N)
+    actions: torch.Tensor  # (B, K, n_def, 5)
+    terminal: torch.Tensor  # (B, K, n_def) bool: no bootstrap after this step (damaged
+    #                         defender, or every intruder done); a time limit is not terminal
+    pos: torch.Tensor  # (B, K+1, N, 2)
+    running: torch.Tensor  # (B, K+1, N) bool
 
 
 def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
-         keep_terms: bool = False, trace: Trace | None = None) -> EpisodeResults:
-    """Play one batch of episodes to the end (all done, or T) and summarise them."""
+         keep_terms: bool = False, record: bool = False) -> EpisodeResults:
+    """Play one batch of episodes to the end (all done, or T) and summarise them.
+    ``keep_terms`` keeps every reward term per step; ``record`` every step's observations,
+    actions and positions (``EpisodeResults.record``)."""
     cfg: SceneConfig = env.cfg
+    nd = env.n_def
     state, obs = env.reset(seeds)
     usual, sharp, mask = [], [], []
-    if trace is not None:
-        trace.pos.append(state.pos)
-        trace.running.append(state.running)
+    obs_l, act_l, term_l, pos_l, run_l = [obs], [], [], [state.pos], [state.running]
     while state.step < cfg.n_steps and not bool(state.ended.all()):
         with torch.no_grad():
             actions = policy(state, obs)
@@ -64,15 +71,25 @@ def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
         sharp.append(step_sharp_values(ev.nearest, ev.intercepted_by, ev.arrived,
                                        ev.def_damaged, state.step, cfg, reward, env.dtype))
         mask.append(ev.def_alive)
-        if trace is not None:
-            trace.pos.append(state.pos)
-            trace.running.append(state.running)
+        if record:
+            intruders_done = ev.ended & ~state.running[:, nd:].any(-1)  # (B,)
+            obs_l.append(obs)
+            act_l.append(actions)
+            term_l.append(ev.def_damaged | intruders_done[:, None])
+            pos_l.append(state.pos)
+            run_l.append(state.running)
+    rec = None
+    if record:
+        rec = EpisodeRecord(obs=torch.stack(obs_l, 1), actions=torch.stack(act_l, 1),
+                            terminal=torch.stack(term_l, 1), pos=torch.stack(pos_l, 1),
+                            running=torch.stack(run_l, 1))
     return summarise(env, state, torch.stack(usual, 1), torch.stack(sharp, 1),
-                     torch.stack(mask, 1), reward, keep_terms)
+                     torch.stack(mask, 1), reward, keep_terms, rec)
 
 
 def summarise(env: MRPE, state: SceneState, usual: torch.Tensor, sharp: torch.Tensor,
-              mask: torch.Tensor, reward: RewardConfig, keep_terms: bool) -> EpisodeResults:
+              mask: torch.Tensor, reward: RewardConfig, keep_terms: bool,
+              record: EpisodeRecord | None = None) -> EpisodeResults:
     """Outcomes of finished episodes from the final state and the per-step records
     (B, K, n_def), K the steps played."""
     cfg, nd, dtype = env.cfg, env.n_def, env.dtype
@@ -95,5 +112,6 @@ def summarise(env: MRPE, state: SceneState, usual: torch.Tensor, sharp: torch.Te
         seeds=state.seeds, success=success, damaged_intruders=damaged, arrived_intruders=arrived,
         surviving_defenders=surviving, completion_time=t_c, team_fitness=f_t,
         member_fitness=f_m, team_reward_full=team_reward(terms, "full"),
-        team_reward=team_reward(terms, reward.variant), terms=terms if keep_terms else None,
-        final_state=state)
+        team_reward=team_reward(terms, reward.variant),
+        terms=terms if keep_terms or record is not None else None, final_state=state,
+        record=record)
