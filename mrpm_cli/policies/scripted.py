@@ -239,12 +239,16 @@ class Assign(_Scripted):
                  makespan_weight: float = 0.05, total_weight: float = 0.02,
                  keep_bonus: float = 0.3, near_dist: float = 25.0,
                  approach_speeds: tuple[float, ...] | float = (12.0,),
+                 hold_radii: tuple[float, ...] | float = (), strike_time: float = 1.0,
+                 strike_dist: float = 15.0, hold_brake: float = 0.8,
                  guidance: str = "zem", guidance_gain: float = 3.0,
                  idle: str = "chase", guard_radius: float = 20.0,
                  avoid_dist: float = 6.0, avoid_horizon: float = 1.0, avoid_gain: float = 3.0,
-                 plan_coast_iters: int = 0, max_plans: int = 20000):
+                 plan_coast_iters: int = 0, leg_iters: int = 2, max_chain: int | None = None,
+                 max_plans: int = 20000):
         super().__init__(scene_cfg)
         self.plan_coast_iters = int(plan_coast_iters)
+        self.leg_iters = int(leg_iters)
         self._coast_from = 1
         if guidance not in ("zem", "pursuit"):
             raise ValueError(f"assign: guidance must be 'zem' or 'pursuit', not {guidance!r}")
@@ -258,6 +262,12 @@ class Assign(_Scripted):
         self.keep_bonus = keep_bonus
         self.near_dist = near_dist
         self.approach_speeds = tuple(min(float(v), scene_cfg.def_v_max) for v in approach_speeds)
+        if isinstance(hold_radii, (int, float)):
+            hold_radii = (float(hold_radii),)
+        self.hold_radii = tuple(float(h) for h in hold_radii)
+        self.strike_time = strike_time
+        self.strike_dist = strike_dist
+        self.hold_brake = hold_brake
         self.guidance = guidance
         self.guidance_gain = guidance_gain
         self.idle = idle
@@ -274,8 +284,13 @@ class Assign(_Scripted):
             raise ValueError(f"assign: case {scene_cfg.case} has {n_plans} plans, more than "
                              f"max_plans={max_plans}")
         self._max_len = m - (nd - 1) * min_part
+        if max_chain is not None:
+            if max_chain * nd < m:
+                raise ValueError(f"assign: max_chain={max_chain} cannot cover {m} intruders "
+                                 f"with {nd} defenders")
+            self._max_len = min(self._max_len, int(max_chain))
         levels, index, elems = _sequence_tree(m, self._max_len)
-        plans = _plans(nd, m, min_part)
+        plans = [p for p in _plans(nd, m, min_part) if max(len(c) for c in p) <= self._max_len]
         self._levels = levels
         self._plan_seq = [[index[p[d]] for d in range(nd)] for p in plans]  # (P, nd)
         self._n_seq = len(elems)
@@ -290,10 +305,12 @@ class Assign(_Scripted):
                            for p, j in self._levels[1:]]
             plan_seq = torch.tensor(self._plan_seq, device=device)  # (P, nd)
             plan_rows = (plan_seq + self._n_seq * torch.arange(self.nd, device=device)).T
-            speeds = torch.tensor(self.approach_speeds, device=device, dtype=dtype)
+            modes = torch.tensor([(v, 0.0) for v in self.approach_speeds]
+                                 + [(self.cfg.def_v_max, h) for h in self.hold_radii],
+                                 device=device, dtype=dtype)  # (n_modes, 2)
             grid = torch.logspace(math.log10(self.cfg.dt / 2), math.log10(2 * self.cfg.horizon),
                                   64, device=device, dtype=dtype)
-            self._cache[key] = (lv, plan_seq, plan_rows.reshape(-1), speeds, grid)
+            self._cache[key] = (lv, plan_seq, plan_rows.reshape(-1), modes, grid)
         return self._cache[key]
 
     # -------------------------------------------------------------- the models
@@ -316,7 +333,7 @@ class Assign(_Scripted):
         am = self.cfg.def_a_max
         d = unit(r)
         tau = None
-        for _ in range(2):  # the turning loss depends on the intercept direction
+        for _ in range(self.leg_iters):  # the turning loss depends on the intercept direction
             sd = d * speed[..., None] if torch.is_tensor(speed) else d * speed
             loss = _dot(sd - w, sd - w) / (2 * am)
             a = _dot(u, u) - speed * speed  # < 0 while the defender is the faster
@@ -368,10 +385,12 @@ class Assign(_Scripted):
         that the tree and plan gathers copy whole rows."""
         b = dp.shape[0]
         nd = self.nd
-        vm = self.cfg.def_v_max
-        lv, plan_seq, plan_rows, speeds, _ = self._tables(dp.device, dp.dtype)
-        ns = speeds.shape[0]
-        sp = speeds[None, :, None, None]  # (1, ns, 1, 1)
+        vm, am = self.cfg.def_v_max, self.cfg.def_a_max
+        lv, plan_seq, plan_rows, modes, _ = self._tables(dp.device, dp.dtype)
+        ns = modes.shape[0]
+        sp = modes[None, :, 0, None, None]  # (1, n_modes, 1, 1): cruise speed
+        hr = modes[None, :, 1, None, None]  # hold radius, 0: no hold
+        center = self._center(dp)
         qT, uT = q.transpose(0, 1), u.transpose(0, 1)  # (M, B, 2)
         aT, rT = arrive.T, irun.T  # (M, B)
         alive = dalive.T[None, None]  # (1, 1, nd, B)
@@ -388,15 +407,30 @@ class Assign(_Scripted):
             f0 = first[-1][parent]
             qj, uj = qT[last][:, None, None], uT[last][:, None, None]  # (n_k, 1, 1, B, 2)
             aj, rj = aT[last][:, None, None], rT[last][:, None, None]  # (n_k, 1, 1, B)
-            speed = torch.where(f0 < 0, sp, torch.full_like(sp, vm))  # first leg: options
+            lead = f0 < 0  # this is the chain's first running leg: the mode applies
+            speed = torch.where(lead, sp, torch.full_like(sp, vm))
             tau, aim = self._leg(qj + uj * t0[..., None] - p0, uj, w0, speed,
                                  self.plan_coast_iters if k >= self._coast_from else 0)
+            w_new = unit(aim) * speed[..., None]
+            if self.hold_radii:
+                # Hold: wait at rest on the intruder's line, hold_radius from the centre,
+                # and strike when it comes; feasible if the defender is there in time.
+                t_hold = (_norm(qj - center) - hr) / self.cfg.int_v_max  # (n_k, nm, 1, B)
+                x_rel = qj + uj * t_hold[..., None] - p0
+                # To a fixed point: (distance + turning loss) / v_max, then braking to rest.
+                turn = vm * unit(x_rel) - w0
+                t_ready = (_norm(x_rel) + _dot(turn, turn) / (2 * am)) / vm
+                t_ready = t0 + t_ready + vm / (2 * am)
+                hold = lead & (hr > 0) & (t_hold > 0) & (t_ready <= t_hold)
+                tau = torch.where(hold, t_hold + self.strike_time - t0, tau)
+                aim = torch.where(hold[..., None], x_rel, aim)
+                w_new = torch.where(hold[..., None], torch.zeros_like(w_new), w_new)
             rj = rj.expand_as(tau)
             t_new = torch.where(rj, t0 + tau, t0)
             s_new = torch.where(rj, aj - t_new, torch.full_like(t_new, _BIG))
             s_new = torch.where(alive | ~rj, s_new, torch.full_like(s_new, -_BIG))
             pos.append(torch.where(rj[..., None], p0 + aim, p0))
-            vel.append(torch.where(rj[..., None], unit(aim) * speed[..., None], w0))
+            vel.append(torch.where(rj[..., None], w_new, w0))
             t.append(t_new)
             slack.append(torch.minimum(slack[-1][parent], s_new))
             total.append(total[-1][parent] + torch.where(rj, t_new, torch.zeros_like(t_new)))
@@ -408,7 +442,7 @@ class Assign(_Scripted):
         pick = own.argmax(1, keepdim=True)  # (S, 1, nd, B)
         slack_s, t_s, total_s = (x.gather(1, pick)[:, 0] for x in (slack_s, t_s, total_s))
         first_s = torch.cat(first, 0)[:, 0]  # (S, nd, B): the same for every speed
-        speed_s = speeds[pick[:, 0]]  # (S, nd, B)
+        mode_s = pick[:, 0]  # (S, nd, B)
         # Per sequence (S, nd, B) -> rows (3, nd * S, B): every plan gathers whole rows.
         metrics = torch.stack([slack_s, t_s, total_s], 0)
         s_count = metrics.shape[1]
@@ -430,7 +464,7 @@ class Assign(_Scripted):
         seq = plan_seq[best].T  # (nd, B)
         d_idx = torch.arange(nd, device=dp.device)[:, None]
         b_idx = torch.arange(b, device=dp.device)[None]
-        return first_s[seq, d_idx, b_idx].T, speed_s[seq, d_idx, b_idx].T
+        return first_s[seq, d_idx, b_idx].T, mode_s[seq, d_idx, b_idx].T
 
     # -------------------------------------------------------------- control
     def __call__(self, state, obs):
@@ -446,14 +480,17 @@ class Assign(_Scripted):
                 and bool((mem[0] == state.seeds).all())):
             prev = torch.where(irun.gather(1, mem[2].clamp(min=0)), mem[2],
                                torch.full_like(mem[2], -1))
-        targets, speed = self._plan(dp, dv, dalive, q, u, arrive, irun, prev)
+        targets, mode = self._plan(dp, dv, dalive, q, u, arrive, irun, prev)
         self._memory = (state.seeds, state.step, targets)
+        modes = self._tables(dp.device, dp.dtype)[3]
+        speed, hold_r = modes[mode, 0], modes[mode, 1]
         if self.idle == "chase":  # back up: the running intruder this defender reaches first
             tau, _ = self._leg(q[:, None] - dp[:, :, None], u[:, None], dv[:, :, None], vm)
             tau = torch.where(irun[:, None], tau, torch.full_like(tau, torch.inf))
             backup = torch.where(irun.any(-1, keepdim=True), tau.argmin(-1),
                                  torch.full_like(targets, -1))
             speed = torch.where(targets >= 0, speed, torch.full_like(speed, vm))
+            hold_r = torch.where(targets >= 0, hold_r, torch.zeros_like(hold_r))
             targets = torch.where(targets >= 0, targets, backup)
         has = targets >= 0
         g = targets.clamp(min=0)[..., None].expand(-1, -1, 2)
@@ -476,6 +513,14 @@ class Assign(_Scripted):
             a_chase = a_zem + clip_norm(spare, room[..., None])
         else:
             a_chase = self._velocity_control(clip_norm(aim / t_go[..., None], vm), dv, am)
+        # Hold: park at rest on the target's line, hold_radius from the centre, until it
+        # comes within strike_dist (or inside the hold radius).
+        to_x = center + unit(tp - center) * hold_r[..., None] - dp
+        dist_x = _norm(to_x, keepdim=True)
+        v_hold = unit(to_x) * torch.sqrt(2 * self.hold_brake * am * dist_x).clamp(max=vm)
+        holding = ((hold_r > 0) & (_norm(r) > self.strike_dist)
+                   & (_norm(tp - center) > hold_r))[..., None]
+        a_chase = torch.where(holding, self._velocity_control(v_hold, dv, am), a_chase)
         # Guard: park between the region and the most urgent running intruder.
         urgent = torch.where(irun, arrive, torch.full_like(arrive, torch.inf)).argmin(-1)
         up = ip.gather(1, urgent[:, None, None].expand(-1, 1, 2))  # (B, 1, 2)

@@ -1,0 +1,124 @@
+"""A preallocated ring replay buffer of whole multi-agent transitions (MADDPG, Eqs. 9-10).
+
+Row k of every array is one scene step of one episode for all n_def defenders at once, so
+sampling a row samples every agent at the same index (the centralised critics need the
+joint observation and action of one step):
+
+    obs       (N, n_def, obs_dim)  o_i^t
+    actions   (N, n_def, 5)        a_i^t (with the exploration noise actually played)
+    rewards   (N, n_def)           r_i^t
+    next_obs  (N, n_def, obs_dim)  o_i^{t+1}
+    done      (N,)                 1 where the episode *terminated* at t+1 (Definition 1's
+                                   end: all intruders resolved or all defenders dead); 0 at
+                                   a time-limit cut, so the TD target still bootstraps there
+    mask      (N, n_def)           1 for a defender running at t, 0 for a dead one; its
+                                   actor and critic losses are masked out
+
+Steps after an episode ended are not transitions: the caller leaves them out. Memory is
+4 bytes per value: about N * n_def * (2 obs_dim + 7) * 4 + 4 N bytes.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import torch
+
+__all__ = ["Batch", "ReplayBuffer"]
+
+Tensor = torch.Tensor
+_FIELDS = ("obs", "actions", "rewards", "next_obs", "done", "mask")
+
+
+class Batch(NamedTuple):
+    """A sample of transitions, every agent at the same indices (shapes as in the module doc,
+    with N = batch size); ``done`` and ``mask`` are float 0/1."""
+
+    obs: Tensor
+    actions: Tensor
+    rewards: Tensor
+    next_obs: Tensor
+    done: Tensor
+    mask: Tensor
+
+
+class ReplayBuffer:
+    """Ring buffer of ``capacity`` transitions on ``device``; the newest ``capacity`` stay."""
+
+    def __init__(self, capacity: int, n_def: int, obs_dim: int, act_dim: int = 5,
+                 device: torch.device | str | None = None,
+                 dtype: torch.dtype = torch.float32) -> None:
+        if capacity < 1:
+            raise ValueError("capacity must be at least 1")
+        self.capacity, self.n_def, self.obs_dim, self.act_dim = capacity, n_def, obs_dim, act_dim
+        self.device = torch.device(device) if device is not None else torch.device("cpu")
+        shapes = self._shapes()
+        for name in _FIELDS:
+            setattr(self, name, torch.zeros((capacity,) + shapes[name], device=self.device,
+                                            dtype=dtype))
+        self.ptr = 0  # next row to write
+        self.size = 0  # rows filled
+        self.added = 0  # transitions ever added (for logging)
+
+    def _shapes(self) -> dict[str, tuple[int, ...]]:
+        n = self.n_def
+        return {"obs": (n, self.obs_dim), "actions": (n, self.act_dim), "rewards": (n,),
+                "next_obs": (n, self.obs_dim), "done": (), "mask": (n,)}
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, obs: Tensor, actions: Tensor, rewards: Tensor, next_obs: Tensor,
+            done: Tensor, mask: Tensor) -> None:
+        """Append T transitions (leading axis T, shapes as in the module doc), wrapping
+        around; if T > capacity only the last ``capacity`` are kept."""
+        data = {"obs": obs, "actions": actions, "rewards": rewards, "next_obs": next_obs,
+                "done": done, "mask": mask}
+        shapes = self._shapes()
+        T = obs.shape[0]
+        for name, x in data.items():
+            if tuple(x.shape) != (T,) + shapes[name]:
+                raise ValueError(f"{name} must be {(T,) + shapes[name]}, got {tuple(x.shape)}")
+        self.added += T
+        if T == 0:
+            return
+        if T > self.capacity:
+            data = {k: v[T - self.capacity:] for k, v in data.items()}
+            self.ptr = (self.ptr + T - self.capacity) % self.capacity
+            T = self.capacity
+        idx = (self.ptr + torch.arange(T, device=self.device)) % self.capacity
+        for name, x in data.items():
+            buf = getattr(self, name)
+            buf[idx] = x.to(device=self.device, dtype=buf.dtype)
+        self.ptr = (self.ptr + T) % self.capacity
+        self.size = min(self.size + T, self.capacity)
+
+    def sample(self, batch_size: int, gen: torch.Generator) -> Batch:
+        """``batch_size`` rows uniformly with replacement (drawn on ``gen``'s device)."""
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        idx = torch.randint(0, self.size, (batch_size,), generator=gen, device=gen.device)
+        idx = idx.to(self.device)
+        return Batch(*(getattr(self, name)[idx] for name in _FIELDS))
+
+    def state_dict(self) -> dict[str, Any]:
+        """The filled rows (in storage order) and the ring position, for checkpoints."""
+        state: dict[str, Any] = {name: getattr(self, name)[:self.size].clone()
+                                 for name in _FIELDS}
+        state.update(capacity=self.capacity, ptr=self.ptr, size=self.size, added=self.added)
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore from ``state_dict()``; capacity and shapes must match this buffer."""
+        if state["capacity"] != self.capacity:
+            raise ValueError(f"checkpoint buffer capacity {state['capacity']} != {self.capacity}")
+        size, shapes = int(state["size"]), self._shapes()
+        for name in _FIELDS:
+            x = state[name]
+            if tuple(x.shape) != (size,) + shapes[name]:
+                raise ValueError(f"checkpoint buffer {name} has shape {tuple(x.shape)}, "
+                                 f"expected {(size,) + shapes[name]}")
+            buf = getattr(self, name)
+            buf.zero_()
+            buf[:size] = x.to(device=self.device, dtype=buf.dtype)
+        self.ptr, self.size, self.added = int(state["ptr"]), size, int(state["added"])

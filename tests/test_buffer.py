@@ -1,0 +1,92 @@
+"""The ring replay buffer of whole multi-agent transitions."""
+
+import pytest
+import torch
+
+from mrpm_cli.learners.buffer import Batch, ReplayBuffer
+
+N_DEF, OBS = 3, 4
+
+
+def _transitions(start: int, T: int) -> dict[str, torch.Tensor]:
+    """Transitions whose every value encodes (row id, agent), to check alignment."""
+    ids = torch.arange(start, start + T, dtype=torch.float32)
+    agent = torch.arange(N_DEF, dtype=torch.float32)
+    base = ids[:, None] * 10 + agent  # (T, n_def)
+    return {"obs": base[..., None].expand(T, N_DEF, OBS).clone(),
+            "actions": base[..., None].expand(T, N_DEF, 5).clone() + 0.5,
+            "rewards": base.clone(),
+            "next_obs": base[..., None].expand(T, N_DEF, OBS).clone() + 1000,
+            "done": (ids % 7 == 0).float(),
+            "mask": (base.long() % 2).float()}
+
+
+def test_ring_keeps_the_newest_transitions():
+    buf = ReplayBuffer(10, N_DEF, OBS)
+    buf.add(**_transitions(0, 6))
+    assert len(buf) == 6
+    buf.add(**_transitions(6, 7))  # wraps: 13 added, the newest 10 kept
+    assert len(buf) == 10 and buf.ptr == 3 and buf.added == 13
+    ids = sorted((buf.rewards[:, 0] / 10).long().tolist())
+    assert ids == list(range(3, 13))
+    buf.add(**_transitions(100, 25))  # more than capacity in one call
+    ids = sorted((buf.rewards[:, 0] / 10).long().tolist())
+    assert ids == list(range(115, 125)) and len(buf) == 10
+
+
+def test_samples_are_aligned_across_agents_and_fields():
+    buf = ReplayBuffer(50, N_DEF, OBS)
+    buf.add(**_transitions(0, 40))
+    b = buf.sample(64, torch.Generator().manual_seed(0))
+    assert isinstance(b, Batch)
+    assert b.obs.shape == (64, N_DEF, OBS) and b.actions.shape == (64, N_DEF, 5)
+    assert b.rewards.shape == b.mask.shape == (64, N_DEF) and b.done.shape == (64,)
+    ids = (b.rewards[:, 0] / 10).floor()
+    agent = torch.arange(N_DEF, dtype=torch.float32)
+    want = ids[:, None] * 10 + agent
+    torch.testing.assert_close(b.rewards, want)
+    torch.testing.assert_close(b.obs[..., 0], want)
+    torch.testing.assert_close(b.actions[..., 0], want + 0.5)
+    torch.testing.assert_close(b.next_obs[..., 0], want + 1000)
+    torch.testing.assert_close(b.done, (ids % 7 == 0).float())
+    torch.testing.assert_close(b.mask, (want.long() % 2).float())  # masks preserved
+    assert ((b.mask == 0) | (b.mask == 1)).all() and (b.mask == 0).any()
+
+
+def test_sampling_is_seeded_and_empty_buffer_refuses():
+    buf = ReplayBuffer(20, N_DEF, OBS)
+    with pytest.raises(ValueError):
+        buf.sample(4, torch.Generator().manual_seed(0))
+    buf.add(**_transitions(0, 20))
+    a = buf.sample(16, torch.Generator().manual_seed(1))
+    b = buf.sample(16, torch.Generator().manual_seed(1))
+    assert all(torch.equal(x, y) for x, y in zip(a, b))
+
+
+def test_shapes_are_checked():
+    buf = ReplayBuffer(20, N_DEF, OBS)
+    t = _transitions(0, 5)
+    t["mask"] = t["mask"][:, :2]
+    with pytest.raises(ValueError):
+        buf.add(**t)
+
+
+def test_state_dict_round_trip():
+    buf = ReplayBuffer(10, N_DEF, OBS)
+    buf.add(**_transitions(0, 13))
+    state = buf.state_dict()
+    other = ReplayBuffer(10, N_DEF, OBS)
+    other.load_state_dict(state)
+    assert (len(other), other.ptr, other.added) == (10, buf.ptr, 13)
+    for name in ("obs", "actions", "rewards", "next_obs", "done", "mask"):
+        assert torch.equal(getattr(other, name), getattr(buf, name))
+    # a partly filled buffer, and continuing to add after loading
+    part = ReplayBuffer(10, N_DEF, OBS)
+    part.add(**_transitions(0, 4))
+    again = ReplayBuffer(10, N_DEF, OBS)
+    again.load_state_dict(part.state_dict())
+    part.add(**_transitions(4, 9))
+    again.add(**_transitions(4, 9))
+    assert torch.equal(part.obs, again.obs) and again.ptr == part.ptr == 3
+    with pytest.raises(ValueError):
+        ReplayBuffer(11, N_DEF, OBS).load_state_dict(state)
