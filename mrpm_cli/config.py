@@ -17,6 +17,7 @@ from typing import Any
 import yaml
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
+METHODS = ("mrpm", "mrpm-we", "maddpg", "de")
 DEFAULT_PRESET = "2v3"
 
 
@@ -132,6 +133,10 @@ class MADDPGConfig:
     batch_size: int = 256
     tau: float = 0.01  # soft target update rate (not given by the paper; MADDPG's original)
     noise_std: float = 0.1  # Gaussian exploration noise on actions, then clipped to [0, 1]
+    grad_clip: float = 0.5  # gradient-norm clip of actor and critic steps (0: none)
+    updates_per_generation: int = 50  # gradient steps of x_PG per generation
+    episodes_per_generation: int = 1  # exploration episodes x_PG plays per generation
+    warmup: int = 1000  # transitions in the buffer before the first update
 
     def validate(self) -> None:
         _require(0 <= self.gamma <= 1, "maddpg.gamma must be in [0, 1]")
@@ -140,6 +145,9 @@ class MADDPGConfig:
                  "maddpg.buffer_size and maddpg.batch_size must be positive")
         _require(0 < self.tau <= 1, "maddpg.tau must be in (0, 1]")
         _require(self.noise_std >= 0, "maddpg.noise_std must not be negative")
+        _require(self.grad_clip >= 0, "maddpg.grad_clip must not be negative")
+        _require(self.updates_per_generation >= 0 and self.episodes_per_generation >= 1
+                 and self.warmup >= 0, "maddpg update and episode counts must be positive")
 
 
 @dataclass(frozen=True)
@@ -158,13 +166,26 @@ class DEConfig:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """The training budget."""
+    """The training run: method, budget, tests and checkpoints."""
 
+    method: str = "mrpm"  # mrpm | mrpm-we | maddpg | de
     generations: int = 3_500_000  # the paper's; tuned presets give a laptop budget
+    max_env_steps: int = 0  # stop early once this many scene steps were played (0: no cap)
     episodes_per_team: int = 1  # K episodes per team and generation (paper: 1)
+    sync_every: int = 1  # generations between x_PG / x_e insertions into the population
+    test_every: int = 10  # generations between tests of the best team (paper: 10)
+    test_episodes: int = 100  # noise-free episodes per test
+    checkpoint_every: int = 50  # generations between checkpoints
+    keep_checkpoints: int = 2  # newest checkpoints kept
     seed: int = 0
 
     def validate(self) -> None:
+        _require(self.method in METHODS,
+                 f"train.method must be one of {', '.join(METHODS)}, not {self.method!r}")
+        _require(self.max_env_steps >= 0, "train.max_env_steps must not be negative")
+        for name in ("sync_every", "test_every", "test_episodes", "checkpoint_every",
+                     "keep_checkpoints"):
+            _require(getattr(self, name) >= 1, f"train.{name} must be at least 1")
         _require(self.generations >= 1, "train.generations must be at least 1")
         _require(self.episodes_per_team >= 1, "train.episodes_per_team must be at least 1")
         _require(0 <= self.seed < (1 << 30), "train.seed must be in [0, 2^30)")

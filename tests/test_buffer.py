@@ -17,7 +17,7 @@ def _transitions(start: int, T: int) -> dict[str, torch.Tensor]:
             "actions": base[..., None].expand(T, N_DEF, 5).clone() + 0.5,
             "rewards": base.clone(),
             "next_obs": base[..., None].expand(T, N_DEF, OBS).clone() + 1000,
-            "done": (ids % 7 == 0).float(),
+            "done": ((base.long() + ids[:, None].long()) % 7 == 0).float(),
             "mask": (base.long() % 2).float()}
 
 
@@ -40,7 +40,7 @@ def test_samples_are_aligned_across_agents_and_fields():
     b = buf.sample(64, torch.Generator().manual_seed(0))
     assert isinstance(b, Batch)
     assert b.obs.shape == (64, N_DEF, OBS) and b.actions.shape == (64, N_DEF, 5)
-    assert b.rewards.shape == b.mask.shape == (64, N_DEF) and b.done.shape == (64,)
+    assert b.rewards.shape == b.mask.shape == (64, N_DEF) and b.done.shape == (64, N_DEF)
     ids = (b.rewards[:, 0] / 10).floor()
     agent = torch.arange(N_DEF, dtype=torch.float32)
     want = ids[:, None] * 10 + agent
@@ -48,7 +48,7 @@ def test_samples_are_aligned_across_agents_and_fields():
     torch.testing.assert_close(b.obs[..., 0], want)
     torch.testing.assert_close(b.actions[..., 0], want + 0.5)
     torch.testing.assert_close(b.next_obs[..., 0], want + 1000)
-    torch.testing.assert_close(b.done, (ids % 7 == 0).float())
+    torch.testing.assert_close(b.done, ((want.long() + ids[:, None].long()) % 7 == 0).float())
     torch.testing.assert_close(b.mask, (want.long() % 2).float())  # masks preserved
     assert ((b.mask == 0) | (b.mask == 1)).all() and (b.mask == 0).any()
 

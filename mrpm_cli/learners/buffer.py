@@ -8,14 +8,14 @@ joint observation and action of one step):
     actions   (N, n_def, 5)        a_i^t (with the exploration noise actually played)
     rewards   (N, n_def)           r_i^t
     next_obs  (N, n_def, obs_dim)  o_i^{t+1}
-    done      (N,)                 1 where the episode *terminated* at t+1 (Definition 1's
-                                   end: all intruders resolved or all defenders dead); 0 at
-                                   a time-limit cut, so the TD target still bootstraps there
+    done      (N, n_def)           1 where defender i's episode *terminated* at t+1: it was
+                                   damaged in this step, or every intruder is done; 0 at a
+                                   time-limit cut, so the TD target still bootstraps there
     mask      (N, n_def)           1 for a defender running at t, 0 for a dead one; its
                                    actor and critic losses are masked out
 
 Steps after an episode ended are not transitions: the caller leaves them out. Memory is
-4 bytes per value: about N * n_def * (2 obs_dim + 7) * 4 + 4 N bytes.
+4 bytes per value: about N * n_def * (2 obs_dim + 8) * 4 bytes.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ class ReplayBuffer:
     def _shapes(self) -> dict[str, tuple[int, ...]]:
         n = self.n_def
         return {"obs": (n, self.obs_dim), "actions": (n, self.act_dim), "rewards": (n,),
-                "next_obs": (n, self.obs_dim), "done": (), "mask": (n,)}
+                "next_obs": (n, self.obs_dim), "done": (n,), "mask": (n,)}
 
     def __len__(self) -> int:
         return self.size

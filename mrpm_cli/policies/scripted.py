@@ -213,35 +213,47 @@ class Assign(_Scripted):
       with |x_j(t0 + tau) - P| = s tau - |s d - w|^2 / (2 a_max) (d the direction of the
       intercept point): the cruise minus the distance lost turning / changing speed; exact
       for straight-line accelerations. After an interception the defender goes on from the
-      intercept point with velocity s d.
-    - A plan gives each defender a chain of intruders (the first leg flown at one of
-      ``approach_speeds``, the later ones at v_max: a slower approach turns more cheaply
-      toward the next intruder); the slack of intruder j is A_j - (its interception time).
-      The plan's score is ``min(worst slack, slack_cap) - makespan_weight * makespan -
-      total_weight * sum of interception times`` (+ ``keep_bonus`` if every defender keeps
-      its previous target, against swapping back and forth), and the best plan is flown.
+      intercept point with velocity s d. (``plan_coast_iters`` > 0 adds the bound that the
+      coasting miss must be coverable by 0.5 a_max tau^2; it made plans worse, off.)
+    - A plan gives each defender a chain of at most ``max_chain`` intruders (default
+      ceil(n_int / n_def)); every ordered split of the intruders is enumerated as a tensor
+      dimension (2v3: 12 plans, 3v5: 360). The chain's first leg has a mode: pursue at
+      once at one of ``approach_speeds``, or *hold*: wait at rest on the intruder's line
+      ``hold_radius`` from the centre (one of ``hold_radii``, if the defender can be there
+      in time), strike when it comes (``strike_time``), and leave from rest, which turns
+      far more cheaply toward the chain's next intruder than a full-speed pass (turning
+      radius v^2/a = 36 at top speed). Later legs pursue at v_max. Each chain keeps its
+      best mode by its own score.
+    - The slack of intruder j is A_j - (its interception time); a plan's score is
+      ``min(worst slack, slack_cap) - makespan_weight * makespan - total_weight * sum of
+      interception times`` (+ ``keep_bonus`` if every defender keeps its previous target),
+      and the best plan is flown.
 
     Control: the time-to-go t_go is the larger of the model's leg time and the first time
     the coasting miss r + (u - v) t is coverable by a_max alone (0.5 a_max t^2); the aim
     point is r + u t_go with the model's intruder velocity far away and the measured one
-    within ``near_dist``. ``guidance="zem"``: a = N (aim - v t_go) / t_go^2 (zero-effort-miss,
-    N = ``guidance_gain``), the rest of the a_max budget spent toward the aim up to the
-    leg's cruise speed; ``"pursuit"``: velocity control toward aim / t_go. A defender with no
-    running intruder in its chain (``idle="chase"``) backs up on the running intruder it
-    reaches first, or (``"guard"``) parks ``guard_radius`` from the centre toward the most
-    urgent intruder. Separation: for each pair of defenders the closest approach within
-    ``avoid_horizon`` s (with this step's intended accelerations) is predicted; below
-    ``avoid_dist`` each adds ``avoid_gain * a_max * danger`` away from the other (danger in
-    [0, 1], 1 at contact), and the sum is clipped to a_max.
+    within ``near_dist``. ``guidance="pursuit"``: velocity control toward aim / t_go;
+    ``"zem"``: a = N (aim - v t_go) / t_go^2 (zero-effort-miss, N = ``guidance_gain``), the
+    rest of the a_max budget spent toward the aim up to the leg's cruise speed. Holding:
+    velocity control to the hold point with braking ``hold_brake * a_max``, until the target
+    is within ``strike_dist`` or inside the hold radius. A defender with no running intruder
+    in its chain (``idle="chase"``) backs up on the running intruder it reaches first, or
+    (``"guard"``) parks ``guard_radius`` from the centre toward the most urgent intruder.
+    Separation: for each pair of defenders the closest approach within ``avoid_horizon`` s
+    (with this step's intended accelerations) is predicted; below ``avoid_dist`` each adds
+    ``avoid_gain * a_max * danger`` away from the other (danger in [0, 1], 1 at contact),
+    and the sum is clipped to a_max.
+
+    Defaults were tuned on training seeds 0..999 (episode_seeds(0, 1000)) of 2v3 and 3v5.
     """
 
     def __init__(self, scene_cfg: SceneConfig, slack_cap: float = 4.0,
-                 makespan_weight: float = 0.05, total_weight: float = 0.02,
-                 keep_bonus: float = 0.3, near_dist: float = 25.0,
+                 makespan_weight: float = 0.2, total_weight: float = 0.0,
+                 keep_bonus: float = 0.0, near_dist: float = 25.0,
                  approach_speeds: tuple[float, ...] | float = (12.0,),
-                 hold_radii: tuple[float, ...] | float = (), strike_time: float = 1.0,
-                 strike_dist: float = 15.0, hold_brake: float = 0.8,
-                 guidance: str = "zem", guidance_gain: float = 3.0,
+                 hold_radii: tuple[float, ...] | float = (25.0, 40.0, 55.0),
+                 strike_time: float = 1.0, strike_dist: float = 15.0, hold_brake: float = 0.8,
+                 guidance: str = "pursuit", guidance_gain: float = 3.0,
                  idle: str = "chase", guard_radius: float = 20.0,
                  avoid_dist: float = 6.0, avoid_horizon: float = 1.0, avoid_gain: float = 3.0,
                  plan_coast_iters: int = 0, leg_iters: int = 2, max_chain: int | None = None,
@@ -249,7 +261,6 @@ class Assign(_Scripted):
         super().__init__(scene_cfg)
         self.plan_coast_iters = int(plan_coast_iters)
         self.leg_iters = int(leg_iters)
-        self._coast_from = 1
         if guidance not in ("zem", "pursuit"):
             raise ValueError(f"assign: guidance must be 'zem' or 'pursuit', not {guidance!r}")
         if idle not in ("chase", "guard"):
@@ -283,12 +294,12 @@ class Assign(_Scripted):
         if n_plans > max_plans:
             raise ValueError(f"assign: case {scene_cfg.case} has {n_plans} plans, more than "
                              f"max_plans={max_plans}")
-        self._max_len = m - (nd - 1) * min_part
-        if max_chain is not None:
-            if max_chain * nd < m:
-                raise ValueError(f"assign: max_chain={max_chain} cannot cover {m} intruders "
-                                 f"with {nd} defenders")
-            self._max_len = min(self._max_len, int(max_chain))
+        if max_chain is None:  # balanced chains: 2 in 2v3 and 3v5
+            max_chain = max(1, math.ceil(m / nd))
+        if max_chain * nd < m:
+            raise ValueError(f"assign: max_chain={max_chain} cannot cover {m} intruders "
+                             f"with {nd} defenders")
+        self._max_len = min(m - (nd - 1) * min_part, int(max_chain))
         levels, index, elems = _sequence_tree(m, self._max_len)
         plans = [p for p in _plans(nd, m, min_part) if max(len(c) for c in p) <= self._max_len]
         self._levels = levels
@@ -410,7 +421,7 @@ class Assign(_Scripted):
             lead = f0 < 0  # this is the chain's first running leg: the mode applies
             speed = torch.where(lead, sp, torch.full_like(sp, vm))
             tau, aim = self._leg(qj + uj * t0[..., None] - p0, uj, w0, speed,
-                                 self.plan_coast_iters if k >= self._coast_from else 0)
+                                 self.plan_coast_iters)
             w_new = unit(aim) * speed[..., None]
             if self.hold_radii:
                 # Hold: wait at rest on the intruder's line, hold_radius from the centre,

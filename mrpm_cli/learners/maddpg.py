@@ -1,0 +1,88 @@
+"""MADDPG (Eqs. 9-10) for the defender team x_PG: one actor and one centralised critic per
+defender, all n_def of each updated as one batched model.
+
+- Critic i: Q_i(o_1..o_n, a_1..a_n), target y_i = r_i + gamma (1 - done_i) Q'_i(o', mu'(o')),
+  bootstrapping cut where defender i's episode terminated (damaged, or every intruder done)
+  but not at the time limit (Eq. 10).
+- Actor i: maximise Q_i with only agent i's action re-sampled from mu_i(o_i), the other
+  agents' actions from the buffer (Eq. 9).
+- Every agent is sampled at the same buffer rows; a dead defender's rows are masked out of
+  both losses; targets follow by soft updates.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ..config import MADDPGConfig, NetConfig, SceneConfig
+from ..policies.networks import Critics, TeamActors, make_target, own_action_inputs, soft_update
+from .buffer import ReplayBuffer
+
+
+class MADDPG:
+    """x_PG, its critics, their targets and optimisers, and the replay buffer."""
+
+    def __init__(self, scene: SceneConfig, net: NetConfig, cfg: MADDPGConfig,
+                 device: torch.device, generator: torch.Generator):
+        self.cfg = cfg
+        self.actor = TeamActors.from_config(1, scene, net, device, generator)
+        self.critics = Critics.from_config(scene, net, device, generator)
+        self.actor_target = make_target(self.actor)
+        self.critic_target = make_target(self.critics)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic)
+        self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, scene.obs_dim, device=device)
+
+    def explore(self, obs: Tensor, generator: torch.Generator) -> Tensor:
+        """x_PG's actions with Gaussian exploration noise, clipped to [0, 1]: (B, n_def, 5)."""
+        with torch.no_grad():
+            a = self.actor.forward_team(obs, 0)
+        noise = torch.randn(a.shape, generator=generator, device=generator.device)
+        return (a + self.cfg.noise_std * noise.to(a.device)).clamp(0.0, 1.0)
+
+    def update(self, generator: torch.Generator) -> dict[str, float]:
+        """One gradient step of every critic and actor on one shared sample."""
+        cfg = self.cfg
+        b = self.buffer.sample(cfg.batch_size, generator)
+        live = b.mask.sum().clamp(min=1.0)
+        with torch.no_grad():
+            next_a = self.actor_target.forward_team(b.next_obs, 0)
+            y = b.rewards + cfg.gamma * (1 - b.done) * self.critic_target(b.next_obs, next_a)
+        q = self.critics(b.obs, b.actions)  # (batch, n_def)
+        critic_loss = (b.mask * (q - y) ** 2).sum() / live  # Eq. 10
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        if cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(self.critics.parameters(), cfg.grad_clip)
+        self.critic_opt.step()
+
+        fresh = self.actor.forward_team(b.obs, 0)
+        q_pi = self.critics(b.obs, own_action_inputs(b.actions, fresh))  # Eq. 9
+        actor_loss = -(b.mask * q_pi).sum() / live
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        if cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip)
+        self.actor_opt.step()
+
+        soft_update(self.actor_target, self.actor, cfg.tau)
+        soft_update(self.critic_target, self.critics, cfg.tau)
+        return {"critic_loss": float(critic_loss.detach()), "actor_loss": float(actor_loss.detach()),
+                "q_mean": float((b.mask * q).sum() / live)}
+
+    def state_dict(self) -> dict:
+        return {"actor": self.actor.state_dict(), "critics": self.critics.state_dict(),
+                "actor_target": self.actor_target.state_dict(),
+                "critic_target": self.critic_target.state_dict(),
+                "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+                "buffer": self.buffer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critics.load_state_dict(state["critics"])
+        self.actor_target.load_state_dict(state["actor_target"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.buffer.load_state_dict(state["buffer"])
