@@ -8,6 +8,7 @@ import typer
 
 from ..config import ConfigError
 from .evaluate import evaluate
+from .train import train
 from .validate import validate_intruders
 
 app = typer.Typer(
@@ -15,6 +16,7 @@ app = typer.Typer(
     rich_markup_mode=None,
     help="Multi-agent region protection: the MRPE scene, scripted defenders, and the MRPM "
          "learners of the paper (DE + MADDPG with elite selection).")
+app.command("train", short_help="Train defenders (mrpm, mrpm-we, maddpg, de) into a resumable run folder.")(train)
 app.command("evaluate", short_help="Success rate and outcomes of scripted defenders over N held-out episodes.")(evaluate)
 app.command("validate-intruders", short_help="The paper's Fig. 3: do intruders reach the region against weak defenders?")(validate_intruders)
 

@@ -69,7 +69,7 @@ class MADDPG:
         soft_update(self.actor_target, self.actor, cfg.tau)
         soft_update(self.critic_target, self.critics, cfg.tau)
         return {"critic_loss": float(critic_loss.detach()), "actor_loss": float(actor_loss.detach()),
-                "q_mean": float((b.mask * q).sum() / live)}
+                "q_mean": float((b.mask * q.detach()).sum() / live)}
 
     def state_dict(self) -> dict:
         return {"actor": self.actor.state_dict(), "critics": self.critics.state_dict(),

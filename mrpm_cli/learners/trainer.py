@@ -207,10 +207,9 @@ class Trainer:
         return float(sr[k]), float(fit[k])
 
     def best_team(self) -> Tensor:
-        """x* (D,), or the best candidate now if no test has run yet."""
-        if self.best is None:
-            self._test()
-        return self.best
+        """x* (D,); before the first test, the first candidate (reading it changes nothing,
+        so checkpoints never alter the run)."""
+        return self.best if self.best is not None else self.candidates()[0]
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict:

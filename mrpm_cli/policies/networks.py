@@ -295,8 +295,10 @@ def make_target(module: nn.Module) -> nn.Module:
 @torch.no_grad()
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """theta' <- tau * theta + (1 - tau) * theta' for every parameter (MADDPG, Eq. 10)."""
-    for t, s in zip(target.parameters(), source.parameters(), strict=True):
-        t.lerp_(s, tau)
+    targets, sources = list(target.parameters()), list(source.parameters())
+    if len(targets) != len(sources):
+        raise ValueError("target and source have different parameter lists")
+    torch._foreach_lerp_(targets, sources, tau)  # one fused call instead of one per tensor
 
 
 def team_policy(actors: TeamActors, team_index: int) -> Callable[[object, Tensor], Tensor]:

@@ -252,7 +252,7 @@ class Assign(_Scripted):
                  keep_bonus: float = 0.0, near_dist: float = 25.0,
                  approach_speeds: tuple[float, ...] | float = (12.0,),
                  hold_radii: tuple[float, ...] | float = (25.0, 40.0, 55.0),
-                 strike_time: float = 1.0, strike_dist: float = 15.0, hold_brake: float = 0.8,
+                 strike_time: float = 0.0, strike_dist: float = 17.0, hold_brake: float = 0.8,
                  guidance: str = "pursuit", guidance_gain: float = 3.0,
                  idle: str = "chase", guard_radius: float = 20.0,
                  avoid_dist: float = 6.0, avoid_horizon: float = 1.0, avoid_gain: float = 3.0,
@@ -308,6 +308,7 @@ class Assign(_Scripted):
         self._cache: dict = {}
         self._memory = None  # (seeds, step, targets) of the last call, for hysteresis
         self.last_worst_slack = None  # diagnostics: the flown plan's predicted worst slack
+        self.last_hold_radius = None  # diagnostics: the flown first legs' hold radii
 
     def _tables(self, device, dtype):
         key = (device, dtype)
@@ -495,6 +496,7 @@ class Assign(_Scripted):
         self._memory = (state.seeds, state.step, targets)
         modes = self._tables(dp.device, dp.dtype)[3]
         speed, hold_r = modes[mode, 0], modes[mode, 1]
+        self.last_hold_radius = hold_r  # diagnostics: (B, n_def), 0 where pursuing at once
         if self.idle == "chase":  # back up: the running intruder this defender reaches first
             tau, _ = self._leg(q[:, None] - dp[:, :, None], u[:, None], dv[:, :, None], vm)
             tau = torch.where(irun[:, None], tau, torch.full_like(tau, torch.inf))

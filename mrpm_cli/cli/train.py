@@ -1,0 +1,79 @@
+"""`mrpm train`: train defenders with MRPM, MRPM-we, MADDPG or DE into a run folder."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+import yaml
+
+from ..config import ConfigError, to_yaml
+from ..runs.folder import runs_dir
+from ..runs.training import default_run_name, load_run_config, start_run, train as train_run
+from .options import (Case, Device, Json, Out, Preset, Quiet, Set, emit_json,
+                      load_config, setup_compute)
+
+
+class Method(str, Enum):
+    mrpm = "mrpm"
+    mrpm_we = "mrpm-we"
+    maddpg = "maddpg"
+    de = "de"
+
+
+class Variant(str, Enum):
+    full = "full"
+    u = "u"
+    ur = "ur"
+    uc = "uc"
+
+
+def train(
+    case: Case = None,
+    method: Annotated[Optional[Method], typer.Option("--method", help="Learner: mrpm (DE + MADDPG + elite selection), mrpm-we (without elite selection), maddpg, de. Default: the preset's train.method.")] = None,
+    reward: Annotated[Optional[Variant], typer.Option("--reward", help="Reward variant: full (MRPM), u, ur, uc (MRPM-II). Default: the preset's reward.variant.")] = None,
+    preset: Preset = None,
+    overrides: Set = None,
+    generations: Annotated[Optional[int], typer.Option("--generations", "-g", min=1, help="Generations to train to (default: the preset's train.generations). With --resume, extends the run.")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", min=0, help="Training seed (default: the preset's train.seed).")] = None,
+    out: Out = None,
+    device: Device = "cpu",
+    threads: Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default 1: training tensors are small, and two threads slow down badly when anything else runs).")] = None,
+    resume: Annotated[Optional[Path], typer.Option("--resume", metavar="DIR", help="Continue the run in DIR from its newest checkpoint.")] = None,
+    as_json: Json = False,
+    quiet: Quiet = False,
+) -> None:
+    """Train a defender team and write config.yaml, metrics.h5 (one row per generation),
+    checkpoints/ and best_team.pt to a run folder (default runs/<case>-<method>-<reward>-s<seed>).
+    A killed run continues with --resume DIR."""
+    dev = setup_compute(device, threads or 1)  # small tensors: one thread is fastest
+    if resume is not None:
+        if any(v is not None for v in (case, method, reward, preset, seed, out)) or overrides:
+            raise ConfigError("--resume takes the run's own config; only --generations, "
+                              "--device, --threads, --json and --quiet may be given with it")
+        run_dir = resume
+        cfg = load_run_config(run_dir)
+        if generations is not None and generations != cfg.train.generations:
+            cfg = replace(cfg, train=replace(cfg.train, generations=generations)).validate()
+            (run_dir / "config.yaml").write_text(to_yaml(cfg))
+    else:
+        sets = list(overrides or [])
+        if method is not None:
+            sets.append(f"train.method={method.value}")
+        if reward is not None:
+            sets.append(f"reward.variant={reward.value}")
+        if generations is not None:
+            sets.append(f"train.generations={generations}")
+        if seed is not None:
+            sets.append(f"train.seed={seed}")
+        cfg = load_config(preset, case, sets)
+        run_dir = out or runs_dir() / default_run_name(cfg)
+        start_run(cfg, run_dir)
+    summary = train_run(cfg, run_dir, dev, resume=resume is not None, quiet=quiet)
+    if as_json:
+        emit_json(summary)
+    else:
+        typer.echo(yaml.safe_dump(summary, sort_keys=False).rstrip())

@@ -1,0 +1,174 @@
+"""A training run in its folder: metrics, checkpoints, resume, the best team.
+
+The run folder holds ``config.yaml`` (the resolved config), ``command.txt``, ``meta.yaml``,
+``metrics.h5`` (one row per generation), ``checkpoints/gen-*.pt`` and ``best_team.pt``.
+``metrics.h5`` and checkpoints are written to temporary names and renamed, metrics first:
+a killed run leaves the last complete file of each, and a resume drops the metric rows of
+generations after its checkpoint, so no generation is ever recorded twice.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from ..config import Config, ConfigError, from_dict
+from ..learners.trainer import Trainer
+from ..progress import bars_enabled, progress_bar, stderr
+from .checkpoint import CheckpointError, list_checkpoints, load_checkpoint, save_checkpoint
+from .folder import prepare_run_folder
+from .h5 import read_table, write_atomic_table
+
+METRICS = "metrics.h5"
+BEST = "best_team.pt"
+
+
+def default_run_name(cfg: Config) -> str:
+    return f"{cfg.scene.case}-{cfg.train.method}-{cfg.reward.variant}-s{cfg.train.seed}"
+
+
+def load_run_config(run_dir: Path) -> Config:
+    """The resolved config of an existing run folder."""
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        raise ConfigError(f"{run_dir} is not a run folder (no config.yaml)")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, OSError, UnicodeDecodeError):
+        raise ConfigError(f"{path} is not readable YAML") from None
+    try:
+        return from_dict(data).validate()
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+class MetricsLog:
+    """Per-generation rows held in memory and written whole to metrics.h5."""
+
+    def __init__(self, path: Path, attrs: dict):
+        self.path, self.attrs = path, attrs
+        self.columns: dict[str, list] = {}
+
+    def load(self, generations: int) -> None:
+        """Keep the rows of generations 0..generations-1 from an existing file."""
+        if not self.path.is_file():
+            if generations:
+                raise CheckpointError(f"{self.path} is missing but the checkpoint is at "
+                                      f"generation {generations}")
+            return
+        try:
+            cols, _ = read_table(self.path)
+        except OSError:
+            raise CheckpointError(f"{self.path} is corrupt or unreadable") from None
+        keep = cols["generation"] < generations if "generation" in cols else slice(0, 0)
+        self.columns = {k: list(v[keep]) for k, v in cols.items()}
+        if len(self.columns.get("generation", [])) != generations:
+            raise CheckpointError(f"{self.path} lacks rows before generation {generations}")
+
+    def append(self, row: dict) -> None:
+        for key, value in row.items():
+            if isinstance(value, torch.Tensor):
+                value = value.detach().cpu().numpy()
+            self.columns.setdefault(key, []).append(value)
+
+    def write(self) -> None:
+        if self.columns:
+            write_atomic_table(self.path, {k: np.asarray(v) for k, v in self.columns.items()},
+                               self.attrs)
+
+
+def _write_best(run_dir: Path, trainer: Trainer) -> None:
+    tmp = run_dir / (BEST + ".tmp")
+    torch.save({"team": trainer.best_team().cpu(), "generation": trainer.generation,
+                "test_fitness": trainer.best_test_fitness,
+                "test_success_rate": trainer.best_test_success}, tmp)
+    os.replace(tmp, run_dir / BEST)
+
+
+def start_run(cfg: Config, run_dir: Path) -> None:
+    """Refuse to overwrite a run; create the folder and its records."""
+    if (run_dir / METRICS).exists() or list_checkpoints(run_dir):
+        raise ConfigError(f"run folder {run_dir} already holds a run: resume it with "
+                          f"--resume {run_dir}, or choose another --out")
+    prepare_run_folder(run_dir, cfg, kind="train")
+
+
+def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False,
+          quiet: bool = False) -> dict:
+    """Train to ``cfg.train.generations`` (or the env-step cap), checkpointing on the way;
+    with ``resume``, continue from the newest checkpoint in ``run_dir``."""
+    trainer = Trainer(cfg, device)
+    log = MetricsLog(run_dir / METRICS, {"config": yaml.safe_dump(cfg.to_dict()),
+                                         "method": cfg.train.method,
+                                         "variant": cfg.reward.variant,
+                                         "case": cfg.scene.case, "seed": cfg.train.seed})
+    if resume:
+        checkpoints = list_checkpoints(run_dir)
+        if checkpoints:
+            state = load_checkpoint(checkpoints[-1], device)
+            try:
+                trainer.load_state_dict(state["trainer"])
+            except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+                raise CheckpointError(f"checkpoint {checkpoints[-1]} does not match this "
+                                      f"run's config ({type(exc).__name__})") from None
+        log.load(trainer.generation)
+
+    t = cfg.train
+    show_bar = bars_enabled(quiet)
+
+    def done() -> bool:
+        return trainer.generation >= t.generations or (
+            t.max_env_steps > 0 and trainer.env_steps >= t.max_env_steps)
+
+    def checkpoint() -> None:
+        log.write()
+        save_checkpoint(run_dir, trainer.generation, {"trainer": trainer.state_dict()},
+                        t.keep_checkpoints)
+        _write_best(run_dir, trainer)
+
+    label = f"{cfg.train.method} {cfg.reward.variant} {cfg.scene.case}"
+    with progress_bar(label, t.generations, quiet) as bar:
+        bar.advance(trainer.generation)
+        while not done():
+            row = trainer.step()
+            log.append(row)
+            g = trainer.generation
+            info = (f"F_T {row['fitness_max']:.0f}  test SR {trainer.best_test_success:.0%}"
+                    if not math.isnan(trainer.best_test_success) else
+                    f"F_T {row['fitness_max']:.0f}")
+            bar.advance(1, info)
+            if g % t.test_every == 0:
+                log.write()
+                if not show_bar:
+                    stderr.print(f"generation {g}/{t.generations}  env steps "
+                                 f"{trainer.env_steps}  best F_T {row['fitness_max']:.0f}  "
+                                 f"test SR {row['test_success_rate']:.2%}  "
+                                 f"({trainer.wall_time:.0f} s)", highlight=False)
+            if g % t.checkpoint_every == 0:
+                checkpoint()
+    checkpoint()
+    return {"run": str(run_dir), "method": cfg.train.method, "variant": cfg.reward.variant,
+            "case": cfg.scene.case, "generations": trainer.generation,
+            "env_steps": trainer.env_steps, "grad_updates": trainer.grad_updates,
+            "wall_time": round(trainer.wall_time, 3),
+            "best_test_success_rate": trainer.best_test_success,
+            "best_test_fitness": trainer.best_test_fitness}
+
+
+def load_best_team(run_dir: Path, device: torch.device) -> tuple[Config, torch.Tensor]:
+    """A finished (or checkpointed) run's config and x* (D,)."""
+    cfg = load_run_config(run_dir)
+    path = run_dir / BEST
+    if not path.is_file():
+        raise ConfigError(f"{run_dir} has no {BEST} yet (it is written at each checkpoint)")
+    try:
+        state = torch.load(path, map_location=device, weights_only=False)
+        team = state["team"]
+    except Exception as exc:  # any unreadable file is the user's to fix, not a traceback
+        raise CheckpointError(f"{path} is corrupt or unreadable ({type(exc).__name__})") from None
+    return cfg, team

@@ -1,0 +1,138 @@
+"""`mrpm train`: run folders, resume, determinism, bad checkpoints."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mrpm_cli.cli.app import main
+from mrpm_cli.runs.h5 import read_table
+
+METHODS = ["mrpm", "mrpm-we", "maddpg", "de"]
+
+
+def train(args, capsys):
+    code = main(["train", "--preset", "smoke", "-q", *args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def metrics(run):
+    cols, _ = read_table(run / "metrics.h5")
+    cols.pop("wall_time")
+    return cols
+
+
+def assert_same(a, b):
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_writes_a_run_folder(method, tmp_path, capsys):
+    run = tmp_path / method
+    code, out, err = train(["--method", method, "--generations", "2", "--out", str(run),
+                            "--json"], capsys)
+    assert code == 0, err
+    for name in ("config.yaml", "command.txt", "meta.yaml", "metrics.h5", "best_team.pt"):
+        assert (run / name).is_file(), name
+    assert [p.name for p in (run / "checkpoints").iterdir()] == ["gen-000000002.pt"]
+    cols = metrics(run)
+    assert cols["generation"].tolist() == [0, 1]
+    assert np.all(np.diff(cols["env_steps"]) > 0)
+    assert np.isfinite(cols["test_success_rate"][1])  # tested at generation 2
+    if method == "de":
+        assert cols["grad_updates"].tolist() == [0, 0]
+    assert "method: " + method in (run / "config.yaml").read_text()
+
+
+def test_default_run_folder_name(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("MRPM_RUNS_DIR", str(tmp_path))
+    code, _, err = train(["--method", "de", "--reward", "uc", "--generations", "1",
+                          "--seed", "3"], capsys)
+    assert code == 0, err
+    assert (tmp_path / "2v3-de-uc-s3" / "metrics.h5").is_file()
+
+
+def test_resume_equals_one_go_and_same_seed_same_run(tmp_path, capsys):
+    one, two, again = tmp_path / "one", tmp_path / "two", tmp_path / "again"
+    assert train(["--generations", "6", "--out", str(one)], capsys)[0] == 0
+    assert train(["--generations", "6", "--out", str(again)], capsys)[0] == 0
+    assert_same(metrics(one), metrics(again))
+    assert train(["--generations", "3", "--out", str(two)], capsys)[0] == 0
+    code, _, err = train_resume(two, 6, capsys)
+    assert code == 0, err
+    assert_same(metrics(one), metrics(two))
+
+
+def train_resume(run, generations, capsys):
+    code = main(["train", "--resume", str(run), "--generations", str(generations), "-q"])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_resume_after_a_lost_final_checkpoint_drops_and_redoes_rows(tmp_path, capsys):
+    one, cut = tmp_path / "one", tmp_path / "cut"
+    assert train(["--generations", "5", "--out", str(one)], capsys)[0] == 0
+    assert train(["--generations", "5", "--out", str(cut)], capsys)[0] == 0
+    (cut / "checkpoints" / "gen-000000005.pt").unlink()  # as if killed after writing metrics
+    assert len(metrics(cut)["generation"]) == 5
+    code, _, err = train_resume(cut, 5, capsys)
+    assert code == 0, err
+    assert_same(metrics(one), metrics(cut))
+
+
+def test_sigkill_then_resume_keeps_every_generation_once(tmp_path):
+    run = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "mrpm_cli", "train", "--preset", "smoke", "-q",
+           "--generations", "40", "--set", "train.checkpoint_every=1", "--out", str(run)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        ckpts = list((run / "checkpoints").glob("gen-*.pt")) if (run / "checkpoints").exists() else []
+        if len(ckpts) >= 2:
+            break
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    resumed = subprocess.run([sys.executable, "-m", "mrpm_cli", "train", "--resume", str(run),
+                              "-q", "--generations", "6"], capture_output=True, text=True,
+                             timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    gens = read_table(run / "metrics.h5")[0]["generation"].tolist()
+    assert gens == list(range(6))
+
+
+def test_existing_run_folder_is_not_overwritten(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert train(["--generations", "1", "--out", str(run)], capsys)[0] == 0
+    code, _, err = train(["--generations", "1", "--out", str(run)], capsys)
+    assert code == 2 and "already holds a run" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage"])
+def test_corrupt_checkpoint_is_exit_2_with_one_line(damage, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert train(["--generations", "2", "--out", str(run)], capsys)[0] == 0
+    ckpt = run / "checkpoints" / "gen-000000002.pt"
+    data = ckpt.read_bytes()
+    ckpt.write_bytes(data[: len(data) // 2] if damage == "truncate" else b"not a checkpoint")
+    code, _, err = train_resume(run, 4, capsys)
+    assert code == 2 and "corrupt" in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["train", "--resume", "/nonexistent/run"], "not a run folder"),
+    (["train", "--method", "ppo"], "--method"),
+    (["train", "--reward", "xyz"], "--reward"),
+    (["train", "--resume", "x", "--method", "de"], "--resume takes the run's own config"),
+])
+def test_bad_train_input(argv, message, capsys):
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1, err
