@@ -98,3 +98,11 @@ def test_python_dash_m_entry_point():
     proc = subprocess.run([sys.executable, "-m", "mrpm_cli", "--version"], capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout.startswith("mrpm ")
+
+
+def test_wilson_interval_edges():
+    from mrpm_cli.evaluation import wilson_interval
+
+    assert wilson_interval(0, 100)[0] == 0.0 and wilson_interval(100, 100)[1] == 1.0
+    low, high = wilson_interval(50, 100)
+    assert low == pytest.approx(0.4038, abs=1e-4) and high == pytest.approx(0.5962, abs=1e-4)

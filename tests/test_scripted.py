@@ -136,3 +136,15 @@ def test_assign_beats_greedy_on_2v3():
                       .float().mean()) for name in ("greedy", "assign")}
     assert sr["assign"] >= sr["greedy"] + 0.3
     assert sr["assign"] >= 0.8
+
+
+@pytest.mark.parametrize("name", sorted(SCRIPTED))
+def test_follows_the_scene_dtype(name):
+    cfg = CASES[0]
+    env = MRPE(cfg, dtype=torch.float64)
+    state, obs = env.reset(rng.episode_seeds(0, 4))
+    policy = make_scripted(name, cfg)
+    for _ in range(3):
+        actions = policy(state, obs)
+        assert actions.dtype == torch.float64 and actions.shape == (4, cfg.n_def, 5)
+        state, obs, _ = env.step(state, actions)

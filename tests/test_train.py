@@ -136,3 +136,22 @@ def test_bad_train_input(argv, message, capsys):
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_evaluate_a_trained_run(tmp_path, capsys):
+    import json
+
+    run = tmp_path / "run"
+    assert train(["--generations", "2", "--out", str(run)], capsys)[0] == 0
+    code = main(["evaluate", str(run), "--episodes", "32", "--json", "-q"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["episodes"] == 32 and 0 <= report["success_rate"] <= 1
+    assert (run / "eval.h5").is_file()
+    cols, _ = read_table(run / "eval.h5")
+    # evaluation seeds lie in their own space (rng.EVAL_SPACE), never a training seed
+    assert all(int(s) >> 32 >= (1 << 30) for s in cols["seed"])
+    (run / "best_team.pt").write_bytes(b"junk")
+    assert main(["evaluate", str(run), "--episodes", "8", "-q"]) == 2
+    assert "corrupt" in capsys.readouterr().err

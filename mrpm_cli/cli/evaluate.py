@@ -9,7 +9,11 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ..config import ConfigError
+from pathlib import Path
+
+from ..config import ConfigError, apply_override
+from ..policies.networks import TeamActors, team_policy
+from ..runs.training import load_best_team
 from ..evaluation import Summary, evaluate_policy
 from ..policies.scripted import SCRIPTED, make_scripted
 from ..runs.folder import prepare_run_folder, runs_dir
@@ -19,7 +23,8 @@ from .options import (Case, Device, Json, Out, Preset, Quiet, Seed, Set, Threads
 
 
 def evaluate(
-    baseline: Annotated[str, typer.Option("--baseline", help=f"Scripted defenders: {', '.join(SCRIPTED)}.")],
+    run: Annotated[Optional[Path], typer.Argument(metavar="[RUN]", help="A training run folder: evaluate its best team x* (noise-free).")] = None,
+    baseline: Annotated[Optional[str], typer.Option("--baseline", help=f"Scripted defenders instead of a run: {', '.join(SCRIPTED)}.")] = None,
     case: Case = None,
     preset: Preset = None,
     overrides: Set = None,
@@ -31,28 +36,53 @@ def evaluate(
     as_json: Json = False,
     quiet: Quiet = False,
 ) -> None:
-    """Play N held-out episodes with scripted defenders; print the success rate with its 95 %
-    Wilson interval and the mean outcomes, and write every episode to eval.h5 in a run folder."""
-    if baseline not in SCRIPTED:
-        raise ConfigError(f"unknown baseline '{baseline}' (known: {', '.join(SCRIPTED)})")
-    cfg = load_config(preset, case, overrides)
-    n = episodes or cfg.eval.episodes
+    """Play N held-out episodes (seeds disjoint from training) with a trained run's best team
+    or with scripted defenders; print the success rate with its 95 % Wilson interval and the
+    mean outcomes, and write every episode to eval.h5 in the run folder."""
+    if (run is None) == (baseline is None):
+        raise ConfigError("give either a RUN folder or --baseline NAME")
     dev = setup_compute(device, threads)
-    folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}"
-    prepare_run_folder(folder, cfg, kind="evaluate-baseline")
+    if run is not None:
+        if case is not None or preset is not None:
+            raise ConfigError("a RUN is evaluated in its own scene: --case and --preset do "
+                              "not apply (use --set to change a field)")
+        cfg, team = load_best_team(run, dev)
+        for assignment in overrides or ():
+            cfg = apply_override(cfg, assignment)
+        cfg = cfg.validate()
+        name, folder = run.name, out or run
+
+        def make_policy(env):
+            actors = TeamActors.from_config(1, cfg.scene, cfg.net, dev)
+            try:
+                actors.load_flat(team.reshape(1, -1))
+            except (ValueError, RuntimeError):
+                raise ConfigError(f"{run}/best_team.pt does not fit the run's networks") from None
+            return team_policy(actors, 0)
+    else:
+        if baseline not in SCRIPTED:
+            raise ConfigError(f"unknown baseline '{baseline}' (known: {', '.join(SCRIPTED)})")
+        cfg = load_config(preset, case, overrides)
+        name = baseline
+        folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}"
+        prepare_run_folder(folder, cfg, kind="evaluate-baseline")
+
+        def make_policy(env):
+            return make_scripted(baseline, cfg.scene)
+    n = episodes or cfg.eval.episodes
     t0 = time.perf_counter()
-    summary, cols = evaluate_policy(cfg, lambda env: make_scripted(baseline, cfg.scene), n, seed,
-                                    dev, quiet, label=f"{baseline} {cfg.scene.case}")
+    summary, cols = evaluate_policy(cfg, make_policy, n, seed, dev, quiet,
+                                    label=f"{name} {cfg.scene.case}")
     seconds = time.perf_counter() - t0
     path = write_atomic_table(folder / "eval.h5", cols, {
-        "policy": baseline, "case": cfg.scene.case, "seed": seed, "episodes": n,
+        "policy": name, "case": cfg.scene.case, "seed": seed, "episodes": n,
         "seconds": seconds})
-    report = {"policy": baseline, "case": cfg.scene.case, **summary.to_dict(),
+    report = {"policy": name, "case": cfg.scene.case, **summary.to_dict(),
               "seconds": round(seconds, 3), "eval_file": str(path)}
     if as_json:
         emit_json(report)
     else:
-        print_summary(summary, f"{baseline} on {cfg.scene.case}, {n} episodes, seed {seed}")
+        print_summary(summary, f"{name} on {cfg.scene.case}, {n} episodes, seed {seed}")
         Console(stderr=True).print(f"episodes written to {path} ({seconds:.1f} s)")
 
 

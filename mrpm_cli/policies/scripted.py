@@ -12,11 +12,13 @@ the observation, and never loop in Python over episodes, defenders or intruders.
   the lead-pursuit intercept point against the intruder's current velocity.
 - ``assign``: the strongest hand-made team. Every step it enumerates every ordered
   split of the intruders into one chain per defender (a defender intercepts its chain
-  in order), predicts every chain's intercept times with a kinematic model of both
-  sides, scores each plan by its worst urgency slack (the intruder's predicted arrival
-  time minus its predicted interception time) and its total time, and makes each
-  defender pursue the first running intruder of its chain in the best plan. A
-  predictive separation term keeps defenders clear of each other.
+  in order), and for each chain's first leg a mode (pursue now, or hold on the intruder's
+  line at a given radius and strike when it comes, which leaves the defender slow and
+  able to turn toward its next intruder); it predicts every chain's intercept times with
+  a kinematic model of both sides, scores each plan by its worst urgency slack (the
+  intruder's predicted arrival time minus its predicted interception time) and its
+  makespan, and flies the best plan's first legs. A predictive separation term keeps
+  defenders clear of each other.
 """
 
 from __future__ import annotations
@@ -392,9 +394,9 @@ class Assign(_Scripted):
     # -------------------------------------------------------------- the plan
     def _plan(self, dp, dv, dalive, q, u, arrive, irun, prev_targets):
         """The best plan: per defender the first running intruder of its chain (B, n_def),
-        -1 where the chain has none, and the cruise speed of that leg (B, n_def).
-        Tensors are laid out sequence-first, batch-last, (n_k, n_speed, n_def, B, ...), so
-        that the tree and plan gathers copy whole rows."""
+        -1 where the chain has none, and the index of that leg's mode (B, n_def), into
+        approach_speeds then hold_radii. Tensors are laid out sequence-first, batch-last,
+        (n_k, n_modes, n_def, B, ...), so that the tree and plan gathers copy whole rows."""
         b = dp.shape[0]
         nd = self.nd
         vm, am = self.cfg.def_v_max, self.cfg.def_a_max
@@ -447,7 +449,7 @@ class Assign(_Scripted):
             slack.append(torch.minimum(slack[-1][parent], s_new))
             total.append(total[-1][parent] + torch.where(rj, t_new, torch.zeros_like(t_new)))
             first.append(torch.where((f0 < 0) & rj, last[:, None, None, None].expand_as(f0), f0))
-        # Per sequence, the best first-leg speed by the sequence's own score.
+        # Per sequence, the best first-leg mode by the sequence's own score.
         slack_s, t_s, total_s = (torch.cat(x, 0) for x in (slack, t, total))  # (S, ns, nd, B)
         own = (slack_s.clamp(max=self.slack_cap) - self.makespan_weight * t_s
                - self.total_weight * total_s)
