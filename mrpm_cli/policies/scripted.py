@@ -29,6 +29,7 @@ import math
 import torch
 
 from ..config import SceneConfig
+from ..scene.geometry import clip_norm, norm2 as _norm, unit
 
 __all__ = ["SCRIPTED", "Assign", "Drift", "Greedy", "Static", "accel_to_action",
            "make_scripted"]
@@ -52,23 +53,6 @@ def accel_to_action(acc: torch.Tensor, a_max: float) -> torch.Tensor:
 
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
-
-
-def _norm(v: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
-    """|v| over a last axis of size 2 (much faster on CPU than linalg.vector_norm)."""
-    n = torch.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
-    return n[..., None] if keepdim else n
-
-
-def unit(v: torch.Tensor, eps: float = 1e-12) -> torch.Tensor:
-    """geometry.unit for 2-vectors: v / |v|, and zero for a zero vector."""
-    n = _norm(v, keepdim=True)
-    return torch.where(n > eps, v / n.clamp(min=eps), torch.zeros_like(v))
-
-
-def clip_norm(v: torch.Tensor, limit: float) -> torch.Tensor:
-    """geometry.clip_norm for 2-vectors: scale v down to norm ``limit`` where longer."""
-    return v * torch.clamp(limit / _norm(v, keepdim=True).clamp(min=1e-12), max=1.0)
 
 
 def _lead_time(r: torch.Tensor, u: torch.Tensor, speed: float) -> torch.Tensor:
