@@ -134,6 +134,7 @@ class MADDPGConfig:
     tau: float = 0.01  # soft target update rate (not given by the paper; MADDPG's original)
     noise_std: float = 0.1  # Gaussian exploration noise on actions, then clipped to [0, 1]
     grad_clip: float = 0.5  # gradient-norm clip of actor and critic steps (0: none)
+    action_reg: float = 0.001  # weight of the actors' squared pre-sigmoid outputs in their loss
     updates_per_generation: int = 50  # gradient steps of x_PG per generation
     episodes_per_generation: int = 1  # exploration episodes x_PG plays per generation
     warmup: int = 1000  # transitions in the buffer before the first update
@@ -145,7 +146,8 @@ class MADDPGConfig:
                  "maddpg.buffer_size and maddpg.batch_size must be positive")
         _require(0 < self.tau <= 1, "maddpg.tau must be in (0, 1]")
         _require(self.noise_std >= 0, "maddpg.noise_std must not be negative")
-        _require(self.grad_clip >= 0, "maddpg.grad_clip must not be negative")
+        _require(self.grad_clip >= 0 and self.action_reg >= 0,
+                 "maddpg.grad_clip and maddpg.action_reg must not be negative")
         _require(self.updates_per_generation >= 0 and self.episodes_per_generation >= 1
                  and self.warmup >= 0, "maddpg update and episode counts must be positive")
 

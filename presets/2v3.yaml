@@ -1,5 +1,6 @@
 # Case 1 of the paper: 2 defenders against 3 intruders. Scene and rewards as SPEC.md;
-# The learner sections hold the paper's values until the learners issue tunes a laptop budget.
+# Learner values are a provisional laptop budget (about 30 minutes on a 2-core machine);
+# they are not yet tuned to learn well: see docs/learners.md.
 scene:
   n_def: 2
   n_int: 3
@@ -35,18 +36,21 @@ net:
   critic_width: 64
 maddpg:
   gamma: 0.95
-  lr_actor: 0.02
-  lr_critic: 0.02
-  buffer_size: 500000
+  lr_actor: 0.001       # the paper: 0.02
+  lr_critic: 0.001
+  buffer_size: 200000
   batch_size: 256
   tau: 0.01             # not in the paper
-  noise_std: 0.1        # not in the paper
+  noise_std: 0.3        # not in the paper
+  updates_per_generation: 50
+  episodes_per_generation: 1
+  warmup: 2000
 de:
   population: 10
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 3500000
+  generations: 2000     # the paper: 3.5 million
   episodes_per_team: 1
   seed: 0
 eval:

@@ -57,9 +57,11 @@ class MADDPG:
             torch.nn.utils.clip_grad_norm_(self.critics.parameters(), cfg.grad_clip)
         self.critic_opt.step()
 
-        fresh = self.actor.forward_team(b.obs, 0)
-        q_pi = self.critics(b.obs, own_action_inputs(b.actions, fresh))  # Eq. 9
+        logits = self.actor.forward_team(b.obs, 0, logits=True)
+        q_pi = self.critics(b.obs, own_action_inputs(b.actions, torch.sigmoid(logits)))  # Eq. 9
         actor_loss = -(b.mask * q_pi).sum() / live
+        if cfg.action_reg > 0:  # keeps the sigmoid out of saturation (as MADDPG's own code)
+            actor_loss = actor_loss + cfg.action_reg * (b.mask[..., None] * logits ** 2).sum() / live
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         if cfg.grad_clip > 0:

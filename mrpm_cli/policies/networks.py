@@ -94,15 +94,16 @@ class StackedMLP(nn.Module):
     def params_per_model(self) -> int:
         return sum(self.dims[l] * self.dims[l + 1] + self.dims[l + 1] for l in range(self.layers))
 
-    def forward(self, x: Tensor, models: slice | None = None) -> Tensor:
-        """(M', B, in) -> (M', B, out), M' the models selected by ``models`` (all if None)."""
+    def forward(self, x: Tensor, models: slice | None = None, logits: bool = False) -> Tensor:
+        """(M', B, in) -> (M', B, out), M' the models selected by ``models`` (all if None);
+        ``logits`` skips the output activation."""
         sel = models if models is not None else slice(None)
         h = x
         for l in range(self.layers):
             h = torch.baddbmm(self.bias(l)[sel].unsqueeze(1), h, self.weight(l)[sel])
             if l < self.layers - 1:
                 h = torch.relu(h)
-        return torch.sigmoid(h) if self.out_act == "sigmoid" else h
+        return torch.sigmoid(h) if self.out_act == "sigmoid" and not logits else h
 
     # ---------------------------------------------------------------- flat vectors
     def flat_models(self) -> Tensor:
@@ -174,15 +175,16 @@ class TeamActors(nn.Module):
         a = self.mlp(x)  # (P*n_def, B, 5)
         return a.reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)
 
-    def forward_team(self, obs: Tensor, team: int) -> Tensor:
-        """One team only: obs (B, n_def, obs_dim) -> actions (B, n_def, 5)."""
+    def forward_team(self, obs: Tensor, team: int, logits: bool = False) -> Tensor:
+        """One team only: obs (B, n_def, obs_dim) -> actions (B, n_def, 5) (their
+        pre-sigmoid values with ``logits``)."""
         n = self.n_def
         if obs.dim() != 3 or obs.shape[1] != n or obs.shape[2] != self.obs_dim:
             raise ValueError(f"obs must be (B, n_def={n}, obs_dim={self.obs_dim}), "
                              f"got {tuple(obs.shape)}")
         if not 0 <= team < self.n_teams:
             raise IndexError(f"team {team} out of range for {self.n_teams} teams")
-        a = self.mlp(obs.transpose(0, 1), slice(team * n, (team + 1) * n))  # (n_def, B, 5)
+        a = self.mlp(obs.transpose(0, 1), slice(team * n, (team + 1) * n), logits)  # (n_def, B, 5)
         return a.transpose(0, 1)
 
     # ---------------------------------------------------------------- flat vectors (DE)
