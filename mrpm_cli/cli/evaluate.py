@@ -1,23 +1,22 @@
-"""`mrpm evaluate`: play held-out episodes with a scripted defender and report them."""
+"""`mrpm evaluate`: play held-out episodes with a trained run's best team or with scripted
+defenders, and report them."""
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from pathlib import Path
-
-from ..config import ConfigError, apply_override
-from ..policies.networks import TeamActors, team_policy
-from ..runs.training import load_best_team
+from ..config import ConfigError
 from ..evaluation import Summary, evaluate_policy
 from ..policies.scripted import SCRIPTED, make_scripted
 from ..runs.folder import prepare_run_folder, runs_dir
 from ..runs.h5 import write_atomic_table
+from ..runs.training import best_team_policy
 from .options import (Case, Device, Json, Out, Preset, Quiet, Seed, Set, Threads, emit_json,
                       load_config, setup_compute)
 
@@ -46,19 +45,11 @@ def evaluate(
         if case is not None or preset is not None:
             raise ConfigError("a RUN is evaluated in its own scene: --case and --preset do "
                               "not apply (use --set to change a field)")
-        cfg, team = load_best_team(run, dev)
-        for assignment in overrides or ():
-            cfg = apply_override(cfg, assignment)
-        cfg = cfg.validate()
+        cfg, policy = best_team_policy(run, dev, overrides or ())
         name, folder = run.name, out or run
 
         def make_policy(env):
-            actors = TeamActors.from_config(1, cfg.scene, cfg.net, dev)
-            try:
-                actors.load_flat(team.reshape(1, -1))
-            except (ValueError, RuntimeError):
-                raise ConfigError(f"{run}/best_team.pt does not fit the run's networks") from None
-            return team_policy(actors, 0)
+            return policy
     else:
         if baseline not in SCRIPTED:
             raise ConfigError(f"unknown baseline '{baseline}' (known: {', '.join(SCRIPTED)})")

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..config import Config, build_config
+from ..config import PRESETS_DIR, Config, build_config, parse_case
 from ..device import resolve_device, set_threads
 
 Case = Annotated[Optional[str], typer.Option("--case", metavar="NvM", help="Team sizes NvM, e.g. 2v3 or 3v5 (overrides the preset's).")]
@@ -24,8 +24,6 @@ Out = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Run f
 
 def load_config(preset: str | None, case: str | None, overrides: list[str] | None) -> Config:
     """The case's own preset when it has one (2v3, 3v5), else the default."""
-    from ..config import PRESETS_DIR, parse_case
-
     if preset is None and case is not None:
         n_def, n_int = parse_case(case)
         if (PRESETS_DIR / f"{n_def}v{n_int}.yaml").is_file():

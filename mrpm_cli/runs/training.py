@@ -17,8 +17,9 @@ import numpy as np
 import torch
 import yaml
 
-from ..config import Config, ConfigError, from_dict
+from ..config import Config, ConfigError, apply_override, from_dict
 from ..learners.trainer import Trainer
+from ..policies.networks import TeamActors, team_policy
 from ..progress import bars_enabled, progress_bar, stderr
 from .checkpoint import CheckpointError, list_checkpoints, load_checkpoint, save_checkpoint
 from .folder import prepare_run_folder
@@ -158,6 +159,21 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
             "wall_time": round(trainer.wall_time, 3),
             "best_test_success_rate": trainer.best_test_success,
             "best_test_fitness": trainer.best_test_fitness}
+
+
+def best_team_policy(run_dir: Path, device: torch.device, overrides=()):
+    """A run's config (with ``section.key=value`` overrides) and x* as a noise-free scene
+    policy."""
+    cfg, team = load_best_team(run_dir, device)
+    for assignment in overrides:
+        cfg = apply_override(cfg, assignment)
+    cfg = cfg.validate()
+    actors = TeamActors.from_config(1, cfg.scene, cfg.net, device)
+    try:
+        actors.load_flat(team.reshape(1, -1).to(device))
+    except (ValueError, RuntimeError):
+        raise ConfigError(f"{run_dir}/{BEST} does not fit the run's networks") from None
+    return cfg, team_policy(actors, 0)
 
 
 def load_best_team(run_dir: Path, device: torch.device) -> tuple[Config, torch.Tensor]:
