@@ -1,0 +1,68 @@
+"""MADDPG updates and the transitions the trainer feeds it."""
+
+import torch
+
+from mrpm_cli.config import build_config
+from mrpm_cli.learners.maddpg import MADDPG
+from mrpm_cli.learners.trainer import Trainer
+from mrpm_cli.rewards import variant_reward
+
+CFG = build_config("smoke", overrides=["net.layers=2", "net.actor_width=8", "net.critic_width=8",
+                                       "maddpg.batch_size=32"])
+
+
+def _filled(rewards_for_dead: float, done: float = 0.0, seed: int = 0) -> MADDPG:
+    g = torch.Generator().manual_seed(seed)
+    m = MADDPG(CFG.scene, CFG.net, CFG.maddpg, torch.device("cpu"), g)
+    T, nd, od = 64, CFG.scene.n_def, CFG.scene.obs_dim
+    data = torch.Generator().manual_seed(1)
+    obs = torch.rand(T, nd, od, generator=data)
+    rewards = torch.rand(T, nd, generator=data)
+    rewards[:, 1] = rewards_for_dead  # defender 1 is dead in every row
+    mask = torch.ones(T, nd)
+    mask[:, 1] = 0
+    m.buffer.add(obs, torch.rand(T, nd, 5, generator=data), rewards, obs,
+                 torch.full((T, nd), done), mask)
+    return m
+
+
+def test_dead_defenders_rows_do_not_change_the_update():
+    a, b = _filled(0.0), _filled(1e6)
+    la, lb = a.update(torch.Generator().manual_seed(2)), b.update(torch.Generator().manual_seed(2))
+    assert la == lb
+    for p, q in zip(a.critics.parameters(), b.critics.parameters()):
+        torch.testing.assert_close(p, q)
+
+
+def test_termination_cuts_the_bootstrap():
+    m = _filled(0.0, done=1.0)
+    batch = m.buffer.sample(16, torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        next_a = m.actor_target.forward_team(batch.next_obs, 0)
+        y = batch.rewards + CFG.maddpg.gamma * (1 - batch.done) * m.critic_target(batch.next_obs, next_a)
+    torch.testing.assert_close(y, batch.rewards)
+
+
+def test_trainer_stores_every_live_step_with_its_final_reward():
+    cfg = build_config("smoke", overrides=["train.method=maddpg",
+                                           "maddpg.episodes_per_generation=3"])
+    trainer = Trainer(cfg, torch.device("cpu"))
+    seen = {}
+
+    def spy(res):
+        seen["res"] = res
+        Trainer._store_transitions(trainer, res)
+
+    trainer._store_transitions = spy
+    trainer.step()
+    res, buf = seen["res"], trainer.pg.buffer
+    live = res.terms.mask.any(-1)
+    assert len(buf) == int(live.sum())
+    reward = variant_reward(res.terms, cfg.reward.variant)[live]
+    torch.testing.assert_close(buf.rewards[: len(buf)], reward)
+    torch.testing.assert_close(buf.mask[: len(buf)], res.terms.mask[live].float())
+    # the next observation of a stored step is the observation after it
+    torch.testing.assert_close(buf.next_obs[0], res.record.obs[0, 1])
+    # a time-limit cut is not a termination: no row ends unless a defender died or all
+    # intruders were done
+    assert int(buf.done[: len(buf)].sum()) == int(res.record.terminal[live].sum())
