@@ -112,7 +112,7 @@ class MRPEParallelEnv(ParallelEnv):
         return None
 
     def close(self) -> None:
-        pass
+        """Nothing to release: the scene holds no files, windows or processes."""
 
     # ------------------------------------------------------------------ episodes
     def reset(self, seed: int | None = None, options: dict | None = None):
