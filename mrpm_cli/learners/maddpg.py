@@ -30,8 +30,8 @@ class MADDPG:
         self.critics = Critics.from_config(scene, net, device, generator)
         self.actor_target = make_target(self.actor)
         self.critic_target = make_target(self.critics)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic, fused=True)
         self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, scene.obs_dim, device=device)
 
     def explore(self, obs: Tensor, generator: torch.Generator) -> Tensor:
