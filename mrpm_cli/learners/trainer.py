@@ -158,7 +158,9 @@ class Trainer:
             choice = select_elites(member_sel, fit_sel)
             x_e = compose_flat(pop, nd, choice.best_per_slot) if self.method == "mrpm" else None
             pop = replace_weakest(pop, choice, x_e, self.pg.actor.flat()[0])
-            self._last_fitness = None  # the inserted teams have no fitness yet
+            unmeasured = [choice.worst] + ([choice.second_worst] if x_e is not None else [])
+            self._last_fitness = fit_sel.clone()
+            self._last_fitness[unmeasured] = -math.inf  # inserted teams have no fitness yet
         self.pop = pop
         self.trial = de.ask(pop, self.gen, self.de_params)
         self.pop_actors.load_flat(torch.cat([self.pop, self.trial]))
@@ -176,8 +178,8 @@ class Trainer:
 
     # ------------------------------------------------------------------ tests and x*
     def candidates(self) -> Tensor:
-        """Teams that may become x*: the population's best (by its last fitness, else all
-        of it) and x_PG: (C, D)."""
+        """Teams that may become x*: the population's best by its last measured fitness
+        (all of it before any) and x_PG: (C, D)."""
         teams = []
         if self.uses_pop:
             if self._last_fitness is not None:
