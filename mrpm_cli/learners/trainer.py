@@ -102,7 +102,7 @@ class Trainer:
         row.update(self._update_pg())
 
         self.generation += 1
-        test = self._test() if self.generation % cfg.train.test_every == 0 else None
+        test = self.test() if self.generation % cfg.train.test_every == 0 else None
         row.update(test_success_rate=test[0] if test else math.nan,
                    test_fitness=test[1] if test else math.nan,
                    best_test_fitness=self.best_test_fitness,
@@ -190,7 +190,7 @@ class Trainer:
             teams.append(self.pg.actor.flat())
         return torch.cat(teams)
 
-    def _test(self) -> tuple[float, float]:
+    def test(self) -> tuple[float, float]:
         """Noise-free test episodes of every candidate on shared fresh seeds; the best by
         mean F_T may become x*. Returns that candidate's (SR, mean F_T)."""
         cfg, n = self.cfg, self.cfg.train.test_episodes

@@ -1,0 +1,22 @@
+"""MADDPG and MRPM learn to intercept a single intruder (presets/easy1v1.yaml) far better
+than their untrained teams, in well under a minute each on the 2-core machine."""
+
+import pytest
+import torch
+
+from mrpm_cli.config import build_config
+from mrpm_cli.learners.trainer import Trainer
+
+
+@pytest.mark.parametrize("method, overrides", [
+    ("mrpm", []),
+    ("maddpg", ["maddpg.updates_per_generation=400"]),
+])
+def test_learners_learn_to_intercept(method, overrides):
+    cfg = build_config("easy1v1", overrides=[f"train.method={method}", *overrides])
+    trainer = Trainer(cfg, torch.device("cpu"))
+    untrained_sr, _ = trainer.test()  # the initial candidates, 200 test episodes
+    for _ in range(cfg.train.generations):
+        row = trainer.step()
+    trained_sr = row["test_success_rate"]
+    assert trained_sr >= 0.25 and trained_sr >= untrained_sr + 0.15, (untrained_sr, trained_sr)
