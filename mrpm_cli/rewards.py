@@ -13,7 +13,7 @@ from typing import NamedTuple
 import torch
 
 from .config import RewardConfig, SceneConfig
-from .scene.geometry import cnorm, first_argmin
+from .scene.geometry import cnearest, cnorm
 
 # variant -> the terms it adds up; "sharp" is S_v at the event's own step (MRPM-u).
 VARIANTS: dict[str, tuple[str, ...]] = {
@@ -47,11 +47,9 @@ def usual_reward(pos: torch.Tensor, running: torch.Tensor, arrived: torch.Tensor
     run = running.T.to(dt)  # (N, B)
     int_run = run[nd:]
     to_center = cnorm(p[:, nd:] - center[:, None, None]) / bc  # (M, B)
-    d_di = cnorm(p[:, None, nd:] - p[:, :nd, None]) / bc  # (n_def, M, B)
-    d_di = d_di + (1 - int_run)[None] * 1e30
-    near_j = first_argmin(d_di, 1)[:, None]  # (n_def, 1, B)
-    near_d = d_di.gather(1, near_j)[:, 0]
-    near_c = to_center.expand(nd, -1, -1).gather(1, near_j)[:, 0]
+    near_j, near_d = cnearest(p[:, :nd], p[:, nd:], int_run)  # i~ of every defender
+    near_d = near_d / bc
+    near_c = to_center.gather(0, near_j)  # (n_def, B)
     has = int_run.amax(0)  # (B,) 1 if any intruder runs
     pursue = has * reward.k_alpha * (near_c - near_d)
     damaged = (1 - int_run) * (~arrived.T).to(dt)

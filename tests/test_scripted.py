@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace as replace_state
+
 import pytest
 import torch
 
 from mrpm_cli import rng
 from mrpm_cli.config import RewardConfig, SceneConfig
 from mrpm_cli.policies import SCRIPTED, accel_to_action, make_scripted
-from mrpm_cli.scene.mrpe import MRPE, replace_state
+from mrpm_cli.scene.mrpe import MRPE
 from mrpm_cli.scene.rollout import play
 
 torch.set_num_threads(1)

@@ -14,6 +14,7 @@ from rich.table import Table
 from ..config import ConfigError
 from ..evaluation import Summary, evaluate_policy
 from ..policies.scripted import SCRIPTED, make_scripted
+from ..progress import stderr
 from ..runs.folder import prepare_run_folder, runs_dir
 from ..runs.h5 import write_atomic_table
 from ..runs.training import best_team_policy
@@ -74,7 +75,7 @@ def evaluate(
         emit_json(report)
     else:
         print_summary(summary, f"{name} on {cfg.scene.case}, {n} episodes, seed {seed}")
-        Console(stderr=True).print(f"episodes written to {path} ({seconds:.1f} s)")
+        stderr.print(f"episodes written to {path} ({seconds:.1f} s)")
 
 
 def print_summary(s: Summary, title: str) -> None:

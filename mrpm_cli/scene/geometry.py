@@ -69,3 +69,14 @@ def first_argmin(d: torch.Tensor, dim: int) -> torch.Tensor:
     rank = torch.arange(k, 0, -1, device=d.device, dtype=d.dtype).reshape(shape)  # k..1
     best = (d == d.amin(dim, keepdim=True)).to(d.dtype) * rank
     return (k - best.amax(dim)).to(torch.int64)
+
+
+def cnearest(p_from: torch.Tensor, p_to: torch.Tensor, to_valid: torch.Tensor
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+    """For every point of ``p_from`` (2, P, B), the nearest valid point of ``p_to``
+    (2, Q, B; ``to_valid`` (Q, B) float 0/1): its index (P, B) and distance (P, B), the
+    distance ~1e30 where no point is valid."""
+    d = cnorm(p_to[:, None] - p_from[:, :, None])  # (P, Q, B)
+    d = d + (1 - to_valid)[None] * 1e30
+    idx = first_argmin(d, 1)
+    return idx, d.gather(1, idx[:, None])[:, 0]

@@ -13,13 +13,13 @@ the kernels below work on the batch-last tensors (``_bl`` suffix), the views cos
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import torch
 
 from .. import rng
 from ..config import SceneConfig
-from .geometry import cclip_norm, cnorm, cswept_min_distance, first_argmin
+from .geometry import cclip_norm, cnearest, cnorm, cswept_min_distance, first_argmin
 from .intruders import proposed_accel, random_accel
 
 _SPAWN_STREAM = 1 << 20  # rng streams of spawn attempts start here; step streams lie below
@@ -229,9 +229,7 @@ class MRPE:
     def _nearest(self, p: torch.Tensor, int_running: torch.Tensor) -> torch.Tensor:
         """Nearest running intruder of every defender: (n_def, B), -1 where none runs."""
         nd = self.n_def
-        d = cnorm(p[:, None, nd:] - p[:, :nd, None])  # (n_def, M, B)
-        d = d + (~int_running).to(self.dtype)[None] * 1e30
-        idx = first_argmin(d, 1)
+        idx, _ = cnearest(p[:, :nd], p[:, nd:], int_running.to(self.dtype))
         return torch.where(int_running.any(0), idx, -1)
 
     # ------------------------------------------------------------------ observation
@@ -252,7 +250,3 @@ class MRPE:
         out[:, 1:, 4] = other_run
         return out.reshape(nd, 5 * n, -1)
 
-
-def replace_state(state: SceneState, **changes) -> SceneState:
-    """A copy of ``state`` with some fields changed (for hand-built test states)."""
-    return replace(state, **changes)
