@@ -383,3 +383,12 @@ def build_config(preset: str | Path | None = None, case: str | None = None,
 
 def to_yaml(cfg: Config) -> str:
     return yaml.safe_dump(cfg.to_dict(), sort_keys=False)
+
+
+def load_config(preset: str | None, case: str | None, overrides: list[str] | None) -> Config:
+    """The case's own preset when it has one (2v3, 3v5), else the default."""
+    if preset is None and case is not None:
+        n_def, n_int = parse_case(case)
+        if (PRESETS_DIR / f"{n_def}v{n_int}.yaml").is_file():
+            preset = f"{n_def}v{n_int}"
+    return build_config(preset, case, overrides or ())

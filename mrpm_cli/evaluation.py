@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import time
+from pathlib import Path
 from dataclasses import dataclass
 from typing import Callable
 
@@ -100,3 +102,21 @@ def evaluate_policy(cfg: Config, make_policy: Callable[[MRPE], Policy], episodes
             bar.advance(count, f"SR {wins / (start + count):.2%}")
     merged = {k: np.concatenate([p[k] for p in parts]) for k in EPISODE_COLUMNS}
     return summarise_columns(merged), merged
+
+
+def evaluate_into(folder: Path, cfg: Config, make_policy: Callable[[MRPE], Policy], name: str,
+                  episodes: int, seed: int, device: torch.device,
+                  quiet: bool = False) -> dict:
+    """Evaluate, write every episode to ``folder/eval.h5`` (atomically) and return the
+    report that ``mrpm evaluate --json`` prints."""
+    from .runs.h5 import write_atomic_table
+
+    t0 = time.perf_counter()
+    summary, cols = evaluate_policy(cfg, make_policy, episodes, seed, device, quiet,
+                                    label=f"{name} {cfg.scene.case}")
+    seconds = time.perf_counter() - t0
+    path = write_atomic_table(folder / "eval.h5", cols, {
+        "policy": name, "case": cfg.scene.case, "seed": seed, "episodes": episodes,
+        "seconds": seconds})
+    return {"policy": name, "case": cfg.scene.case, "seed": seed, **summary.to_dict(),
+            "seconds": round(seconds, 3), "eval_file": str(path)}

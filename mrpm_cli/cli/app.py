@@ -8,6 +8,8 @@ import typer
 
 from ..config import ConfigError
 from .evaluate import evaluate
+from .figures import plot, replay
+from .sweep import ablate, compare
 from .train import train
 from .validate import validate_intruders
 
@@ -17,8 +19,12 @@ app = typer.Typer(
     help="Multi-agent region protection: the MRPE scene, scripted defenders, and the MRPM "
          "learners of the paper (DE + MADDPG with elite selection).")
 app.command("train", short_help="Train defenders (mrpm, mrpm-we, maddpg, de) into a resumable run folder.")(train)
-app.command("evaluate", short_help="Success rate and outcomes of scripted defenders over N held-out episodes.")(evaluate)
+app.command("evaluate", short_help="Success rate and outcomes of a trained run or scripted defenders over N held-out episodes.")(evaluate)
+app.command("compare", short_help="MRPM-I sweep: methods x seeds x cases, then Table 4 and learning curves.")(compare)
+app.command("ablate", short_help="MRPM-II sweep: reward variants x seeds, then the table and learning curves.")(ablate)
 app.command("validate-intruders", short_help="The paper's Fig. 3: do intruders reach the region against weak defenders?")(validate_intruders)
+app.command("plot", short_help="Learning curves of runs or sweeps (paper Figs. 4-7) as a PNG.")(plot)
+app.command("replay", short_help="Draw one evaluation episode's trajectories (paper Figs. 8-9), optionally a GIF.")(replay)
 
 
 def _version(value: bool) -> None:

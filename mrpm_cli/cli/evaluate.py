@@ -3,7 +3,6 @@ defenders, and report them."""
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -12,11 +11,10 @@ from rich.console import Console
 from rich.table import Table
 
 from ..config import ConfigError
-from ..evaluation import Summary, evaluate_policy
+from ..evaluation import Summary, evaluate_into
 from ..policies.scripted import SCRIPTED, make_scripted
 from ..progress import stderr
 from ..runs.folder import prepare_run_folder, runs_dir
-from ..runs.h5 import write_atomic_table
 from ..runs.training import best_team_policy
 from .options import (Case, Device, Json, Out, Preset, Quiet, Seed, Set, Threads, emit_json,
                       load_config, setup_compute)
@@ -62,20 +60,13 @@ def evaluate(
         def make_policy(env):
             return make_scripted(baseline, cfg.scene)
     n = episodes or cfg.eval.episodes
-    t0 = time.perf_counter()
-    summary, cols = evaluate_policy(cfg, make_policy, n, seed, dev, quiet,
-                                    label=f"{name} {cfg.scene.case}")
-    seconds = time.perf_counter() - t0
-    path = write_atomic_table(folder / "eval.h5", cols, {
-        "policy": name, "case": cfg.scene.case, "seed": seed, "episodes": n,
-        "seconds": seconds})
-    report = {"policy": name, "case": cfg.scene.case, **summary.to_dict(),
-              "seconds": round(seconds, 3), "eval_file": str(path)}
+    report = evaluate_into(folder, cfg, make_policy, name, n, seed, dev, quiet)
     if as_json:
         emit_json(report)
     else:
-        print_summary(summary, f"{name} on {cfg.scene.case}, {n} episodes, seed {seed}")
-        stderr.print(f"episodes written to {path} ({seconds:.1f} s)")
+        print_summary(Summary(**{k: report[k] for k in Summary.__dataclass_fields__}),
+                      f"{name} on {cfg.scene.case}, {n} episodes, seed {seed}")
+        stderr.print(f"episodes written to {report['eval_file']} ({report['seconds']:.1f} s)")
 
 
 def print_summary(s: Summary, title: str) -> None:

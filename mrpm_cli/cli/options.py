@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..config import PRESETS_DIR, Config, build_config, parse_case
+from ..config import load_config  # noqa: F401  (re-exported for the commands)
 from ..device import resolve_device, set_threads
 
 Case = Annotated[Optional[str], typer.Option("--case", metavar="NvM", help="Team sizes NvM, e.g. 2v3 or 3v5 (overrides the preset's).")]
@@ -20,15 +20,6 @@ Threads = Annotated[Optional[int], typer.Option("--threads", min=1, help="torch 
 Json = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout instead of a table.")]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
 Out = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Run folder to write (default: $MRPM_RUNS_DIR or runs/, then a name from the arguments).")]
-
-
-def load_config(preset: str | None, case: str | None, overrides: list[str] | None) -> Config:
-    """The case's own preset when it has one (2v3, 3v5), else the default."""
-    if preset is None and case is not None:
-        n_def, n_int = parse_case(case)
-        if (PRESETS_DIR / f"{n_def}v{n_int}.yaml").is_file():
-            preset = f"{n_def}v{n_int}"
-    return build_config(preset, case, overrides or ())
 
 
 def setup_compute(device: str, threads: int | None):

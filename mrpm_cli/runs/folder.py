@@ -43,7 +43,7 @@ def git_sha() -> str:
     return (sha + ("-dirty" if dirty.strip() else "")) if sha else "unknown"
 
 
-def _write_text_atomic(path: Path, text: str) -> None:
+def write_text_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
@@ -55,9 +55,9 @@ def prepare_run_folder(path: Path, cfg: Config, kind: str) -> Path:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"cannot create run folder {path}: {exc.strerror}") from None
-    _write_text_atomic(path / "config.yaml", to_yaml(cfg))
-    _write_text_atomic(path / "command.txt", shlex.join(["mrpm", *sys.argv[1:]]) + "\n")
+    write_text_atomic(path / "config.yaml", to_yaml(cfg))
+    write_text_atomic(path / "command.txt", shlex.join(["mrpm", *sys.argv[1:]]) + "\n")
     meta = {"kind": kind, "mrpm_version": package_version(), "git_sha": git_sha(),
             "created": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-    _write_text_atomic(path / "meta.yaml", yaml.safe_dump(meta, sort_keys=False))
+    write_text_atomic(path / "meta.yaml", yaml.safe_dump(meta, sort_keys=False))
     return path

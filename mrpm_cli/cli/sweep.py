@@ -1,0 +1,142 @@
+"""`mrpm compare` (MRPM-I: methods) and `mrpm ablate` (MRPM-II: reward variants): many
+runs into one sweep folder, then a table and learning curves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..config import METHODS, ConfigError, load_config
+from ..experiments.executors import EXECUTORS
+from ..experiments.jobs import Job
+from ..experiments.sweep import run_sweep
+from ..policies.scripted import SCRIPTED
+from ..progress import stderr
+from ..rewards import VARIANTS
+from ..runs.folder import runs_dir
+from .options import Device, Json, Preset, Quiet, Set, emit_json
+
+Cases = Annotated[Optional[list[str]], typer.Option("--case", metavar="NvM", help="Case to run, e.g. 2v3; give it twice (--case 2v3 --case 3v5) for both. Default: the preset's.")]
+Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Training seeds per learned method or variant (seeds FIRST..FIRST+K-1).")]
+FirstSeed = Annotated[int, typer.Option("--first-seed", min=0, help="First training seed.")]
+Episodes = Annotated[Optional[int], typer.Option("--episodes", "-n", min=1, help="Held-out evaluation episodes per run (default: the preset's eval.episodes, 100000 in the 2v3, 3v5 and paper presets).")]
+EvalSeed = Annotated[int, typer.Option("--eval-seed", min=0, help="Evaluation seed (episodes disjoint from training).")]
+Jobs = Annotated[int, typer.Option("--jobs", "-j", min=1, help="Local executor: runs at once; each gets cores/jobs torch threads.")]
+Executor = Annotated[str, typer.Option("--executor", metavar="local|ray", help="local: a process pool on this machine; ray: one Ray task per run (pip install 'mrpm[ray]').")]
+Address = Annotated[Optional[str], typer.Option("--address", metavar="ADDR", help="Ray cluster address (e.g. auto or HOST:6379); default: start a local Ray instance.")]
+SweepOut = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Sweep folder (default: $MRPM_RUNS_DIR or runs/, then a name from the arguments). Run again to reuse finished runs.")]
+
+
+def _split(text: str, known: tuple[str, ...], what: str) -> list[str]:
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    unknown = [s for s in items if s not in known]
+    if not items or unknown:
+        raise ConfigError(f"unknown {what} {', '.join(repr(u) for u in unknown) or '(none given)'}"
+                          f" (known: {', '.join(known)})")
+    return list(dict.fromkeys(items))
+
+
+def _sweep(kind: str, cases, labels: list[str], make_jobs, seeds: int, first_seed: int,
+           preset, overrides, episodes, eval_seed, jobs, executor, address, out, device,
+           as_json, quiet, by: str) -> None:
+    if executor not in EXECUTORS:
+        raise ConfigError(f"unknown executor {executor!r} (known: {', '.join(EXECUTORS)})")
+    if address is not None and executor != "ray":
+        raise ConfigError("--address applies to --executor ray only")
+    overrides = tuple(overrides or ())
+    cases = list(dict.fromkeys(cases or [load_config(preset, None, list(overrides)).scene.case]))
+    all_jobs: list[Job] = []
+    for case in cases:
+        cfg = load_config(preset, case, list(overrides))
+        n = episodes or cfg.eval.episodes
+        all_jobs += make_jobs(case, cfg, n)
+    preset_name = Path(preset).stem if preset else "default"
+    sweep_dir = out or runs_dir() / f"{kind}-{'-'.join(cases)}-{preset_name}"
+    spec = {"command": kind, "cases": cases, "rows": labels, "seeds": seeds,
+            "first_seed": first_seed, "preset": preset, "overrides": list(overrides),
+            "episodes": episodes, "eval_seed": eval_seed, "executor": executor}
+    summary = run_sweep(all_jobs, sweep_dir, by, spec, executor, jobs, device, address, quiet)
+    if as_json:
+        emit_json(summary)
+    else:
+        typer.echo((sweep_dir / "table.md").read_text(), err=True)
+        stderr.print(f"sweep written to {sweep_dir}", highlight=False)
+    if summary["failed"]:
+        stderr.print(f"mrpm: {len(summary['failed'])} run(s) failed: "
+                     f"{', '.join(summary['failed'])}", highlight=False)
+        raise typer.Exit(1)
+
+
+def compare(
+    cases: Cases = None,
+    methods: Annotated[str, typer.Option("--methods", help=f"Comma-separated learners ({', '.join(METHODS)}) and scripted defenders ({', '.join(SCRIPTED)}).")] = "de,maddpg,mrpm-we,mrpm,assign,greedy",
+    reward: Annotated[Optional[str], typer.Option("--reward", help=f"Reward variant for every learner ({', '.join(VARIANTS)}); default: the preset's.")] = None,
+    seeds: Seeds = 3,
+    first_seed: FirstSeed = 0,
+    preset: Preset = None,
+    overrides: Set = None,
+    episodes: Episodes = None,
+    eval_seed: EvalSeed = 0,
+    jobs: Jobs = 1,
+    executor: Executor = "local",
+    address: Address = None,
+    out: SweepOut = None,
+    device: Device = "cpu",
+    as_json: Json = False,
+    quiet: Quiet = False,
+) -> None:
+    """MRPM-I (the paper's Table 4, Figs. 4-5): train every learned method with K seeds,
+    evaluate every run and scripted defender on held-out episodes, and write table.md,
+    table.csv and curves-<case>.png to the sweep folder."""
+    names = _split(methods, METHODS + tuple(SCRIPTED), "method")
+    if reward is not None:
+        _split(reward, VARIANTS, "reward variant")
+
+    def make_jobs(case, cfg, n):
+        variant = reward or cfg.reward.variant
+        out_jobs = []
+        for m in names:
+            if m in SCRIPTED:
+                out_jobs.append(Job(case, m, variant, 0, n, eval_seed, preset, tuple(overrides or ())))
+            else:
+                out_jobs += [Job(case, m, variant, s, n, eval_seed, preset, tuple(overrides or ()))
+                             for s in range(first_seed, first_seed + seeds)]
+        return out_jobs
+
+    _sweep("compare", cases, names, make_jobs, seeds, first_seed, preset, overrides, episodes,
+           eval_seed, jobs, executor, address, out, device, as_json, quiet, by="method")
+
+
+def ablate(
+    cases: Cases = None,
+    rewards: Annotated[str, typer.Option("--rewards", help=f"Comma-separated reward variants ({', '.join(VARIANTS)}).")] = "u,ur,uc,full",
+    method: Annotated[str, typer.Option("--method", help=f"Learner for every variant ({', '.join(METHODS)}).")] = "mrpm",
+    seeds: Seeds = 3,
+    first_seed: FirstSeed = 0,
+    preset: Preset = None,
+    overrides: Set = None,
+    episodes: Episodes = None,
+    eval_seed: EvalSeed = 0,
+    jobs: Jobs = 1,
+    executor: Executor = "local",
+    address: Address = None,
+    out: SweepOut = None,
+    device: Device = "cpu",
+    as_json: Json = False,
+    quiet: Quiet = False,
+) -> None:
+    """MRPM-II (the paper's reward ablation, Figs. 6-7): train MRPM with each reward variant
+    and K seeds, evaluate every run on held-out episodes, and write table.md, table.csv and
+    curves-<case>.png to the sweep folder."""
+    variants = _split(rewards, VARIANTS, "reward variant")
+    _split(method, METHODS, "method")
+
+    def make_jobs(case, cfg, n):
+        return [Job(case, method, v, s, n, eval_seed, preset, tuple(overrides or ()))
+                for v in variants for s in range(first_seed, first_seed + seeds)]
+
+    _sweep("ablate", cases, variants, make_jobs, seeds, first_seed, preset, overrides,
+           episodes, eval_seed, jobs, executor, address, out, device, as_json, quiet,
+           by="variant")

@@ -1,0 +1,110 @@
+"""One job of a sweep: train a learner (or take a scripted defender) and evaluate it.
+
+A job is plain data, so that a process pool or a Ray cluster can ship it. It writes into
+``SWEEP/runs/<job name>/``; ``result.json`` there marks it finished, so a sweep that is run
+again reuses finished jobs, resumes half-trained runs from their last checkpoint, and
+redoes the rest.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from ..config import Config, ConfigError, load_config
+from ..evaluation import evaluate_into
+from ..policies.scripted import SCRIPTED, make_scripted
+from ..runs.folder import write_text_atomic
+
+RESULT = "result.json"
+
+
+@dataclass(frozen=True)
+class Job:
+    """Train ``method`` (or evaluate the scripted defender ``method``) on ``case``."""
+
+    case: str
+    method: str
+    variant: str
+    seed: int
+    episodes: int
+    eval_seed: int = 0
+    preset: str | None = None
+    overrides: tuple[str, ...] = field(default=())
+
+    @property
+    def scripted(self) -> bool:
+        return self.method in SCRIPTED
+
+    @property
+    def name(self) -> str:
+        if self.scripted:
+            return f"{self.case}-{self.method}"
+        return f"{self.case}-{self.method}-{self.variant}-s{self.seed}"
+
+    def config(self) -> Config:
+        """The job's resolved config (raises ConfigError on bad input)."""
+        sets = list(self.overrides)
+        if not self.scripted:
+            sets += [f"train.method={self.method}", f"reward.variant={self.variant}",
+                     f"train.seed={self.seed}"]
+        return load_config(self.preset, self.case, sets)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["overrides"] = list(self.overrides)
+        return d
+
+
+def job_folder(sweep_dir: Path, job: Job) -> Path:
+    return sweep_dir / "runs" / job.name
+
+
+def finished_result(sweep_dir: Path, job: Job) -> dict | None:
+    """The stored result of ``job`` if it already ran to the end with these settings."""
+    path = job_folder(sweep_dir, job) / RESULT
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return result if result.get("job") == job.to_dict() else None
+
+
+def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) -> dict:
+    """Run one job to its end (reusing whatever of it is already on disk) and return its
+    result, also written to ``result.json`` in the job's folder."""
+    from ..device import resolve_device, set_threads
+    from ..runs.folder import prepare_run_folder
+    from ..runs.training import best_team_policy, load_run_config, start_run, train
+
+    done = finished_result(sweep_dir, job)
+    if done is not None:
+        return done
+    set_threads(threads)
+    dev = resolve_device(device)
+    cfg = job.config()
+    folder = job_folder(sweep_dir, job)
+    t0 = time.perf_counter()
+    result: dict = {"job": job.to_dict(), "name": job.name, "run": str(folder)}
+    if job.scripted:
+        prepare_run_folder(folder, cfg, kind="evaluate-baseline")
+        make_policy = lambda env: make_scripted(job.method, cfg.scene)  # noqa: E731
+    else:
+        if (folder / "config.yaml").is_file():
+            if load_run_config(folder).to_dict() != cfg.to_dict():
+                raise ConfigError(f"{folder} holds a run with other settings; remove it or "
+                                  f"choose another --out")
+            resume = True
+        else:
+            start_run(cfg, folder)
+            resume = False
+        result["train"] = train(cfg, folder, dev, resume=resume, quiet=True)
+        _, policy = best_team_policy(folder, dev)
+        make_policy = lambda env: policy  # noqa: E731
+    result["eval"] = evaluate_into(folder, cfg, make_policy, job.name, job.episodes,
+                                   job.eval_seed, dev, quiet=True)
+    result["seconds"] = round(time.perf_counter() - t0, 3)
+    write_text_atomic(folder / RESULT, json.dumps(result, indent=1))
+    return result

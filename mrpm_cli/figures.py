@@ -1,0 +1,396 @@
+"""Figures: learning curves of training runs (paper Figs. 4-7) and episode trajectories
+(Figs. 8-9), drawn headless with matplotlib, imported only when a figure is drawn."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import ConfigError, SceneConfig
+
+GROUP_BY = ("auto", "method", "variant")
+X_AXES = {"generation": "generation", "env_steps": "environment steps"}
+PANELS = (("reward_full_mean", "(a) team reward $R_T$"),
+          ("fitness_max", "(b) best team fitness $F_T$"),
+          ("test_success_rate", "(c) test success rate"))
+METHOD_LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE"}
+VARIANTS = ("full", "u", "ur", "uc")
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, out: Path, dpi: int = 120) -> Path:
+    """Save ``fig`` to ``out`` through a temporary name in the same folder, then close it."""
+    out = Path(out)
+    fmt = out.suffix.lstrip(".").lower() or "png"
+    try:
+        if fmt not in fig.canvas.get_supported_filetypes():
+            raise ConfigError(f"cannot write a figure as '.{fmt}' (use .png, .pdf or .svg)")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.stem}.tmp.{fmt}")
+        fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
+        os.replace(tmp, out)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {out}: {exc.strerror or exc}") from None
+    finally:
+        _pyplot().close(fig)
+    return out
+
+
+# ---------------------------------------------------------------------------- runs
+
+def _is_run(path: Path) -> bool:
+    return (path / "config.yaml").is_file() and (path / "metrics.h5").is_file()
+
+
+def find_runs(paths) -> list[Path]:
+    """Training run folders given directly or found anywhere below the given folders,
+    sorted; ConfigError for a path that does not exist or holds no run."""
+    found: set[Path] = set()
+    for path in map(Path, paths):
+        if not path.exists():
+            raise ConfigError(f"{path} does not exist")
+        runs = {path} if _is_run(path) else {
+            m.parent for m in path.rglob("metrics.h5") if _is_run(m.parent)}
+        if not runs:
+            raise ConfigError(f"{path} holds no training run (no folder with config.yaml "
+                              "and metrics.h5)")
+        found |= runs
+    return sorted(found)
+
+
+def _read_metrics(run_dir: Path) -> tuple[dict, dict]:
+    from .runs.h5 import read_table
+
+    try:
+        cols, attrs = read_table(run_dir / "metrics.h5")
+    except OSError:
+        raise ConfigError(f"{run_dir}/metrics.h5 is corrupt or unreadable") from None
+    missing = [c for c, _ in PANELS if c not in cols] + (
+        [] if "generation" in cols and "env_steps" in cols else ["generation/env_steps"])
+    if missing:
+        raise ConfigError(f"{run_dir}/metrics.h5 lacks {', '.join(missing)}")
+    return cols, {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
+
+
+def run_label(attrs: dict, group_by: str, with_case: bool = False) -> str:
+    """The curve label of one run: ``MRPM``, ``MRPM-ur``, ``2v3 MADDPG``, ..."""
+    method = METHOD_LABELS.get(str(attrs.get("method")), str(attrs.get("method")))
+    label = f"{method}-{attrs.get('variant')}" if group_by == "variant" else method
+    return f"{attrs.get('case')} {label}" if with_case else label
+
+
+def _order(attrs: dict) -> tuple:
+    """Paper order: case, then MRPM, MRPM-we, MADDPG, DE, then reward variants."""
+    methods, method, variant = list(METHOD_LABELS), str(attrs.get("method")), str(attrs.get("variant"))
+    return (str(attrs.get("case")), methods.index(method) if method in methods else len(methods),
+            method, VARIANTS.index(variant) if variant in VARIANTS else len(VARIANTS), variant)
+
+
+def group_runs(run_dirs, group_by: str = "auto") -> dict[str, list[tuple[dict, dict]]]:
+    """Runs' (columns, attrs) by curve label, in paper order."""
+    if group_by not in GROUP_BY:
+        raise ConfigError(f"unknown grouping '{group_by}' (use {', '.join(GROUP_BY)})")
+    runs = [_read_metrics(Path(r)) for r in run_dirs]
+    if not runs:
+        raise ConfigError("no runs to plot")
+
+    def distinct(key: str) -> int:
+        return len({str(a.get(key)) for _, a in runs})
+
+    if group_by == "auto":
+        group_by = "variant" if distinct("method") == 1 and distinct("variant") > 1 else "method"
+    groups: dict[str, list] = {}
+    for cols, attrs in sorted(runs, key=lambda r: _order(r[1])):
+        groups.setdefault(run_label(attrs, group_by, distinct("case") > 1), []).append((cols, attrs))
+    return groups
+
+
+def smooth(y: np.ndarray, window: int) -> np.ndarray:
+    """Trailing rolling mean over ``window`` rows (shorter at the start)."""
+    if window <= 1 or len(y) < 2:
+        return y
+    c = np.concatenate([[0.0], np.cumsum(y)])
+    hi = np.arange(1, len(y) + 1)
+    lo = np.maximum(0, hi - window)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def _group_curve(runs, column: str, x: str, window: int | None):
+    """x, mean and std over a group's runs, truncated to the shortest, tested rows only for
+    columns with NaN rows; None when no row has a value."""
+    n = min(len(cols[column]) for cols, _ in runs)
+    ys = np.stack([np.asarray(cols[column][:n], dtype=float) for cols, _ in runs])
+    xs = np.stack([np.asarray(cols[x][:n], dtype=float) for cols, _ in runs])
+    xs = xs + 1 if x == "generation" else xs  # generations completed at each row
+    keep = np.isfinite(ys).any(0)
+    if not keep.any():
+        return None
+    ys, xv = ys[:, keep], xs[:, keep].mean(0)
+    with np.errstate(invalid="ignore"):
+        mean, std = np.nanmean(ys, 0), np.nanstd(ys, 0)
+    w = max(1, len(mean) // 50) if window is None else window
+    return xv, smooth(mean, w), smooth(std, w), len(runs)
+
+
+def plot_curves(run_dirs, out: Path, group_by: str = "auto", x: str = "generation",
+                window: int | None = None) -> Path:
+    """Learning curves of training runs: (a) R_T, (b) best F_T, (c) test success rate, one
+    curve per group (mean over seeds, ±std band); ``window`` rows of trailing smoothing
+    (default n_rows // 50, 1 = none). Writes ``out`` (PNG) and returns it."""
+    if x not in X_AXES:
+        raise ConfigError(f"unknown x axis '{x}' (use {', '.join(X_AXES)})")
+    groups = group_runs(run_dirs, group_by)
+    plt = _pyplot()
+    from matplotlib.ticker import MaxNLocator, PercentFormatter
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3), sharex=True)
+    colours = plt.get_cmap("tab10")
+    for i, (label, runs) in enumerate(groups.items()):
+        for ax, (column, _) in zip(axes, PANELS):
+            curve = _group_curve(runs, column, x, window)
+            if curve is None:
+                continue
+            xv, mean, std, n = curve
+            name = f"{label} (n={n})" if n > 1 else label
+            marker = "o" if column == "test_success_rate" and len(xv) <= 30 else None
+            ax.plot(xv, mean, color=colours(i % 10), lw=1.6, marker=marker, ms=3.5, label=name)
+            if n > 1:
+                ax.fill_between(xv, mean - std, mean + std, color=colours(i % 10), alpha=0.25,
+                                lw=0)
+    for ax, (column, title) in zip(axes, PANELS):
+        ax.set_title(title)
+        ax.set_xlabel(X_AXES[x])
+        ax.grid(alpha=0.3)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        if column == "test_success_rate":
+            ax.set_ylim(-0.02, 1.02)
+            ax.yaxis.set_major_formatter(PercentFormatter(1.0))
+    axes[0].set_ylabel("mean over the generation's episodes")
+    axes[1].set_ylabel("best of the population")
+    axes[2].set_ylabel("held-out test episodes")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), frameon=False,
+               bbox_to_anchor=(0.5, -0.01))
+    cases = sorted({str(a.get("case")) for runs in groups.values() for _, a in runs})
+    n_runs = sum(len(r) for r in groups.values())
+    fig.suptitle(f"Learning curves, case{'s' if len(cases) > 1 else ''} {', '.join(cases)} "
+                 f"({n_runs} run{'s' if n_runs > 1 else ''})")
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    return _save(fig, out)
+
+
+# ---------------------------------------------------------------------------- episodes
+
+@dataclass(frozen=True)
+class EpisodeTrace:
+    """One recorded episode, numpy arrays; agents are defenders first, then intruders."""
+
+    pos: np.ndarray  # (K+1, N, 2)
+    running: np.ndarray  # (K+1, N) bool
+    arrived: np.ndarray  # (M,) bool, intruders that reached the region
+    success: bool
+    completion_time: float  # T_c, seconds
+
+    @property
+    def n_def(self) -> int:
+        return self.pos.shape[1] - len(self.arrived)
+
+    @property
+    def end_index(self) -> np.ndarray:
+        """(N,) the record index where each agent stopped running (the last one if never)."""
+        stopped = ~self.running
+        return np.where(stopped.any(0), stopped.argmax(0), len(self.running) - 1)
+
+    @property
+    def finished(self) -> np.ndarray:
+        """(N,) bool: the agent stopped running (damaged, intercepted or arrived)."""
+        return ~self.running[-1]
+
+    @property
+    def intercepted(self) -> np.ndarray:
+        """(M,) bool: intruders damaged before reaching the region."""
+        return self.finished[self.n_def:] & ~self.arrived
+
+    @property
+    def damaged_defenders(self) -> np.ndarray:
+        return self.finished[: self.n_def]
+
+    def outcome(self) -> dict:
+        return {"success": bool(self.success), "intercepted": int(self.intercepted.sum()),
+                "arrived": int(self.arrived.sum()),
+                "completion_time": round(float(self.completion_time), 3)}
+
+    def caption(self) -> str:
+        o, m, nd = self.outcome(), len(self.arrived), self.n_def
+        lost = int(self.damaged_defenders.sum())
+        return (f"{'success' if o['success'] else 'failure'}: {o['intercepted']}/{m} "
+                f"intercepted, {o['arrived']} arrived, {nd - lost}/{nd} defenders intact, "
+                f"$T_c$ = {o['completion_time']:.1f} s")
+
+
+def episode_trace(results, b: int = 0) -> EpisodeTrace:
+    """Episode ``b`` of ``play(..., record=True)``'s EpisodeResults."""
+    rec = results.record
+    if rec is None:
+        raise ValueError("the episode was played without record=True")
+    return EpisodeTrace(pos=rec.pos[b].detach().cpu().numpy(),
+                        running=rec.running[b].cpu().numpy(),
+                        arrived=results.final_state.arrived[b].cpu().numpy(),
+                        success=bool(results.success[b]),
+                        completion_time=float(results.completion_time[b]))
+
+
+def _colours(trace: EpisodeTrace) -> list:
+    plt = _pyplot()
+    nd, m = trace.n_def, len(trace.arrived)
+    return ([plt.get_cmap("Blues")(v) for v in np.linspace(0.55, 0.95, nd)]
+            + [plt.get_cmap("Reds")(v) for v in np.linspace(0.45, 0.9, m)])
+
+
+def _arena(ax, scene_cfg: SceneConfig) -> None:
+    from matplotlib.patches import Circle
+
+    ax.add_patch(Circle(scene_cfg.center, scene_cfg.region_radius, facecolor="#c9e7c4",
+                        edgecolor="#3a8a3a", lw=1.2, zorder=0))
+    ax.set_xlim(0, scene_cfg.arena)
+    ax.set_ylim(0, scene_cfg.arena)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.2)
+
+
+# Event markers: (marker, size, face, edge, legend label)
+_EVENTS = {"intercepted": ("X", 110, "black", "white", "intruder intercepted"),
+           "arrived": ("*", 260, "red", "black", "intruder arrived in region"),
+           "damaged": ("X", 110, "0.55", "black", "defender damaged")}
+
+
+def _event(trace: EpisodeTrace, i: int) -> str | None:
+    nd = trace.n_def
+    if not trace.finished[i]:
+        return None
+    if i < nd:
+        return "damaged"
+    return "arrived" if trace.arrived[i - nd] else "intercepted"
+
+
+def _legend(ax, trace: EpisodeTrace) -> None:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    colours = _colours(trace)
+    nd = trace.n_def
+    handles = [Line2D([], [], color=colours[0], lw=2, label="defender path"),
+               Line2D([], [], color=colours[-1], lw=2, label="intruder path"),
+               Line2D([], [], ls="", marker="o", mfc="white", mec="0.2", label="start"),
+               Patch(facecolor="#c9e7c4", edgecolor="#3a8a3a", label="protected region")]
+    present = {_event(trace, i) for i in range(len(colours))} - {None}
+    handles += [Line2D([], [], ls="", marker=mk, ms=np.sqrt(s), mfc=fc, mec=ec, label=lab)
+                for key, (mk, s, fc, ec, lab) in _EVENTS.items() if key in present]
+    if not trace.finished[:nd].all():
+        handles.append(Line2D([], [], ls="", marker="o", ms=6, mfc=colours[0], mec="black",
+                              label="defender at the end"))
+    if not trace.finished[nd:].all():
+        handles.append(Line2D([], [], ls="", marker="o", ms=6, mfc=colours[-1], mec="black",
+                              label="intruder at the time limit"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False,
+              fontsize=9)
+
+
+def plot_episode(trace: EpisodeTrace, scene_cfg: SceneConfig, out: Path, title: str = "") -> Path:
+    """Trajectories of one episode (paper Figs. 8-9): the region, every agent's path from
+    its start marker to how it ended; the caption gives the outcome. Writes ``out``."""
+    plt = _pyplot()
+    from matplotlib.patheffects import withStroke
+
+    fig, ax = plt.subplots(figsize=(7.6, 5.8))
+    _arena(ax, scene_cfg)
+    colours, ends, nd = _colours(trace), trace.end_index, trace.n_def
+    for i, colour in enumerate(colours):
+        path = trace.pos[: ends[i] + 1, i]
+        ax.plot(path[:, 0], path[:, 1], color=colour, lw=1.5, zorder=2)
+        ax.scatter(*path[0], s=45, facecolor="white", edgecolor=colour, lw=1.8, zorder=3)
+        ax.annotate(f"D{i + 1}" if i < nd else f"I{i - nd + 1}", path[0], xytext=(4, 4),
+                    textcoords="offset points", fontsize=8, color=colour, fontweight="bold",
+                    path_effects=[withStroke(linewidth=2.5, foreground="white")], zorder=5)
+        event = _event(trace, i)
+        if event:
+            mk, s, fc, ec, _ = _EVENTS[event]
+            ax.scatter(*path[-1], marker=mk, s=s, facecolor=fc, edgecolor=ec, lw=0.8, zorder=4)
+        else:
+            ax.scatter(*path[-1], s=30, facecolor=colour, edgecolor="black", lw=0.6, zorder=4)
+    _legend(ax, trace)
+    ax.set_title("\n".join(t for t in (title, trace.caption()) if t), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def animate_episode(trace: EpisodeTrace, scene_cfg: SceneConfig, out: Path, title: str = "",
+                    frames: int = 80, fps: int = 12) -> Path:
+    """The episode as a GIF of about ``frames`` frames (subsampled steps, the last one held
+    for a second). The static figure is drawn once and the moving artists blitted on it
+    (a full redraw per frame, as animation.PillowWriter does, is ~10x slower)."""
+    plt = _pyplot()
+    from PIL import Image
+
+    fig, ax = plt.subplots(figsize=(6.4, 5.0), dpi=80)
+    _arena(ax, scene_cfg)
+    colours, ends = _colours(trace), trace.end_index
+    moving = []
+    for i, c in enumerate(colours):
+        ax.scatter(*trace.pos[0, i], s=35, facecolor="white", edgecolor=c, lw=1.5, zorder=3)
+        line = ax.plot([], [], color=c, lw=1.4, animated=True)[0]
+        head = ax.plot([], [], ls="", marker="o", ms=6, mfc=c, mec="black", mew=0.6,
+                       animated=True)[0]
+        mk, s, fc, ec, _ = _EVENTS.get(_event(trace, i) or "", ("o", 1, "none", "none", ""))
+        mark = ax.scatter(*trace.pos[ends[i], i], marker=mk, s=s, facecolor=fc, edgecolor=ec,
+                          lw=0.8, zorder=4, animated=True)
+        moving.append((line, head, mark))
+    _legend(ax, trace)
+    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
+                    animated=True)
+    ax.set_title("\n".join(t for t in (title, trace.caption()) if t), fontsize=9)
+    fig.tight_layout()
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    n = len(trace.pos)
+    images = []
+    for k in np.unique(np.linspace(0, n - 1, min(frames, n)).round().astype(int)):
+        canvas.restore_region(background)
+        for i, (line, head, mark) in enumerate(moving):
+            j = min(k, ends[i])
+            line.set_data(trace.pos[: j + 1, i, 0], trace.pos[: j + 1, i, 1])
+            head.set_data([trace.pos[j, i, 0]], [trace.pos[j, i, 1]])
+            done = k >= ends[i] and _event(trace, i) is not None
+            ax.draw_artist(line)
+            ax.draw_artist(mark if done else head)
+        clock.set_text(f"t = {k * scene_cfg.dt:.1f} s")
+        ax.draw_artist(clock)
+        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+    plt.close(fig)
+    palette = images[-1].quantize(128, method=Image.Quantize.MEDIANCUT)  # one palette, fast
+    images = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
+    out = Path(out)
+    tmp = out.with_name(f".{out.stem}.tmp.gif")
+    durations = [int(1000 / fps)] * (len(images) - 1) + [1500]  # hold the end
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=durations, loop=0)
+        os.replace(tmp, out)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {out}: {exc.strerror or exc}") from None
+    return out
