@@ -92,7 +92,8 @@ def run_label(attrs: dict, group_by: str, with_case: bool = False) -> str:
 
 def _order(attrs: dict) -> tuple:
     """Paper order: case, then MRPM, MRPM-we, MADDPG, DE, then reward variants."""
-    methods, method, variant = list(METHOD_LABELS), str(attrs.get("method")), str(attrs.get("variant"))
+    methods = list(METHOD_LABELS)
+    method, variant = str(attrs.get("method")), str(attrs.get("variant"))
     return (str(attrs.get("case")), methods.index(method) if method in methods else len(methods),
             method, VARIANTS.index(variant) if variant in VARIANTS else len(VARIANTS), variant)
 
@@ -112,7 +113,8 @@ def group_runs(run_dirs, group_by: str = "auto") -> dict[str, list[tuple[dict, d
         group_by = "variant" if distinct("method") == 1 and distinct("variant") > 1 else "method"
     groups: dict[str, list] = {}
     for cols, attrs in sorted(runs, key=lambda r: _order(r[1])):
-        groups.setdefault(run_label(attrs, group_by, distinct("case") > 1), []).append((cols, attrs))
+        label = run_label(attrs, group_by, distinct("case") > 1)
+        groups.setdefault(label, []).append((cols, attrs))
     return groups
 
 

@@ -11,9 +11,10 @@ import typer
 from ..config import ConfigError
 from ..policies.scripted import SCRIPTED
 from ..progress import stderr
-from .options import (Case, Device, Json, Preset, Seed, Set, Threads, emit_json, load_config,
+from .options import (Case, Device, Json, Preset, Seed, Set, emit_json, load_config,
                       setup_compute)
 
+Threads = Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default 1: one episode's tensors are tiny).")]
 FigureOut = Annotated[Optional[Path], typer.Option("--out", metavar="FILE", help="Figure file to write (.png; parent folders are created).")]
 
 
@@ -93,7 +94,8 @@ def replay(
     trace = episode_trace(results)
     title = f"{name} on {cfg.scene.case}, evaluation episode {episode} (seed {seed})"
     figure = plot_episode(trace, cfg.scene, target, title)
-    animation = animate_episode(trace, cfg.scene, target.with_suffix(".gif"), title) if gif else None
+    animation = (animate_episode(trace, cfg.scene, target.with_suffix(".gif"), title)
+                 if gif else None)
     if as_json:
         emit_json({"figure": str(figure), "gif": str(animation) if animation else None,
                    **trace.outcome()})
