@@ -14,6 +14,7 @@ from pathlib import Path
 
 import yaml
 
+from ..config import ConfigError
 from ..progress import progress_bar, stderr
 from ..runs.folder import write_text_atomic
 from .executors import run_jobs
@@ -39,7 +40,7 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
     Returns the summary that ``--json`` prints; ``summary["failed"]`` lists failed jobs."""
     for job in jobs:
         job.config()  # bad input stops the sweep before any work
-    sweep_dir.mkdir(parents=True, exist_ok=True)
+    check_sweep_folder(sweep_dir)
     write_text_atomic(sweep_dir / "sweep.yaml", yaml.safe_dump(spec, sort_keys=False))
     results, failed = [], []
     with progress_bar(f"sweep {sweep_dir.name}", len(jobs), quiet) as bar:
@@ -66,6 +67,19 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
     return _finite({"sweep": str(sweep_dir), "table_md": str(sweep_dir / "table.md"),
                     "table_csv": str(sweep_dir / "table.csv"), "figures": figures,
                     "rows": rows, "jobs": len(jobs), "failed": [f["name"] for f in failed]})
+
+
+def check_sweep_folder(sweep_dir: Path) -> None:
+    """Create the sweep folder, or accept an existing one only if it is a sweep's."""
+    if sweep_dir.exists() and not sweep_dir.is_dir():
+        raise ConfigError(f"{sweep_dir} is a file, not a sweep folder")
+    if sweep_dir.is_dir() and any(sweep_dir.iterdir()) and not (sweep_dir / "sweep.yaml").is_file():
+        raise ConfigError(f"{sweep_dir} is not empty and is not a sweep folder (no sweep.yaml); "
+                          f"choose another --out")
+    try:
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create sweep folder {sweep_dir}: {exc.strerror}") from None
 
 
 def learning_curves(jobs: list[Job], sweep_dir: Path, by: str) -> list[str]:

@@ -1,0 +1,133 @@
+"""`mrpm compare` and `mrpm ablate` end to end on the smoke preset: tables, figures,
+reuse of finished runs, a killed sweep resumed, Ray, and bad input."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from mrpm_cli.cli.app import main
+
+FAST = ["--preset", "smoke", "--set", "train.generations=2", "--episodes", "24", "-q"]
+
+
+def run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def compare_sweep(tmp_path_factory):
+    """One finished compare sweep: MRPM and DE (one seed each) and greedy on 2v3."""
+    out = tmp_path_factory.mktemp("sweeps") / "compare"
+    code = main(["compare", "--case", "2v3", "--methods", "mrpm,de,greedy", "--seeds", "1",
+                 "--out", str(out), "--json", *FAST])
+    assert code == 0
+    return out
+
+
+def test_compare_writes_table_figure_and_results(compare_sweep, capsys):
+    rows = list(csv.DictReader((compare_sweep / "table.csv").open()))
+    assert [r["row"] for r in rows] == ["MRPM", "DE", "greedy"]
+    assert all(r["case"] == "2v3" for r in rows)
+    for r in rows:
+        assert 0.0 <= float(r["ci_low"]) <= float(r["sr_mean"]) <= float(r["ci_high"]) <= 1.0
+    assert int(rows[0]["grad_updates"]) > 0 and int(rows[1]["grad_updates"]) == 0
+    md = (compare_sweep / "table.md").read_text()
+    assert "| 2v3 | MRPM | 1 |" in md and "| 2v3 | greedy | 1 |" in md
+    png = compare_sweep / "curves-2v3.png"
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    results = json.loads((compare_sweep / "results.json").read_text())
+    assert sorted(r["name"] for r in results["results"]) == [
+        "2v3-de-full-s0", "2v3-greedy", "2v3-mrpm-full-s0"]
+    for name in ("2v3-mrpm-full-s0", "2v3-de-full-s0"):
+        folder = compare_sweep / "runs" / name
+        for f in ("config.yaml", "metrics.h5", "best_team.pt", "eval.h5", "result.json"):
+            assert (folder / f).is_file(), f
+
+
+def test_rerun_reuses_finished_runs(compare_sweep, capsys):
+    metrics = compare_sweep / "runs" / "2v3-mrpm-full-s0" / "metrics.h5"
+    before = metrics.stat().st_mtime_ns
+    t0 = time.perf_counter()
+    code, out, err = run(["compare", "--case", "2v3", "--methods", "mrpm,de,greedy",
+                          "--seeds", "1", "--out", str(compare_sweep), "--json", *FAST], capsys)
+    assert code == 0, err
+    assert time.perf_counter() - t0 < 10  # nothing trained or evaluated again
+    assert metrics.stat().st_mtime_ns == before
+    summary = json.loads(out)
+    assert summary["jobs"] == 3 and summary["failed"] == []
+    assert [r["row"] for r in summary["rows"]] == ["MRPM", "DE", "greedy"]
+
+
+def test_killed_sweep_resumes(tmp_path):
+    """SIGKILL a sweep once its first run has finished; running it again reuses that run
+    and completes the rest."""
+    out = tmp_path / "ablate"
+    args = [sys.executable, "-m", "mrpm_cli", "ablate", "--case", "2v3", "--rewards", "u,uc",
+            "--seeds", "1", "--out", str(out), *FAST]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    first = out / "runs" / "2v3-mrpm-u-s0" / "result.json"
+    deadline = time.time() + 300
+    while not first.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.2)
+    killed = proc.poll() is None
+    if killed:
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert first.exists()
+    stamp = first.stat().st_mtime_ns
+    done = subprocess.run(args + ["--json"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert first.stat().st_mtime_ns == stamp
+    summary = json.loads(done.stdout)
+    assert [r["row"] for r in summary["rows"]] == ["MRPM-u", "MRPM-uc"]
+    assert (out / "curves-2v3.png").stat().st_size > 0
+
+
+def test_local_pool_and_ray_give_the_same_table(tmp_path, capsys):
+    """Two workers of the local pool, then a real local Ray instance, on the same jobs:
+    the runs are seeded, so both tables agree exactly."""
+    pytest.importorskip("ray")
+    tables = []
+    for executor in ("local", "ray"):
+        out = tmp_path / executor
+        code, _, err = run(["ablate", "--case", "2v3", "--rewards", "full,ur", "--seeds", "1",
+                            "--out", str(out), "--executor", executor, "--jobs", "2", *FAST],
+                           capsys)
+        assert code == 0, err
+        tables.append([{k: v for k, v in r.items() if k != "train_minutes"}
+                       for r in csv.DictReader((out / "table.csv").open())])
+    assert tables[0] == tables[1]
+    assert [r["row"] for r in tables[0]] == ["MRPM-full", "MRPM-ur"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["compare", "--methods", "mrpm,bogus"], "unknown method 'bogus'"),
+    (["ablate", "--rewards", "u,xx"], "unknown reward variant 'xx'"),
+    (["ablate", "--method", "ppo"], "unknown method 'ppo'"),
+    (["compare", "--seeds", "0"], "--seeds"),
+    (["compare", "--case", "2x3"], "case"),
+    (["compare", "--executor", "slurm"], "unknown executor 'slurm'"),
+    (["ablate", "--address", "auto"], "--address applies to --executor ray only"),
+])
+def test_bad_input_exits_2_with_one_line(argv, message, capsys, tmp_path):
+    code, out, err = run(argv + ["--out", str(tmp_path / "s"), *FAST], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and message in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_out_that_is_not_a_sweep_folder(tmp_path, capsys):
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep me")
+    code, _, err = run(["ablate", "--rewards", "u", "--seeds", "1", "--out",
+                        str(tmp_path / "mine"), *FAST], capsys)
+    assert code == 2 and "not a sweep folder" in err and len(err.strip().splitlines()) == 1
