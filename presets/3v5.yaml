@@ -31,7 +31,8 @@ reward:
   sv_damaged: -2.0
   sv_end: 5.0           # sign of (d) as SPEC §2 (the paper's print swaps it)
 net:
-  layers: 5
+  layers: 3             # the paper: 5; 3 runs 1.3x more generations per minute and learned
+                        # no worse in 10-minute trials (docs/learners.md)
   actor_width: 64       # not in the paper (Table 3 is missing)
   critic_width: 64
 maddpg:
@@ -42,18 +43,18 @@ maddpg:
   batch_size: 256
   tau: 0.01             # not in the paper
   noise_std: 0.3        # not in the paper
-  updates_per_generation: 50
-  episodes_per_generation: 1
+  updates_per_generation: 400  # updates, not episodes, limit learning here (docs/learners.md)
+  episodes_per_generation: 4
   warmup: 2000
 de:
   population: 10
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 2000     # the paper: 3.5 million
+  generations: 350      # the paper: 3.5 million; about 30 minutes here (docs/learners.md)
   episodes_per_team: 1
   seed: 0
 eval:
-  episodes: 10000
+  episodes: 100000
   batch_size: 4096
   seed: 0

@@ -92,6 +92,23 @@ def test_killed_sweep_resumes(tmp_path):
     assert (out / "curves-2v3.png").stat().st_size > 0
 
 
+def test_shards_then_gather(tmp_path, capsys):
+    """Two shards (as two SLURM array tasks would) run one job each; the sweep run once
+    more without --shard only gathers them into the table."""
+    args = ["ablate", "--case", "2v3", "--rewards", "u,uc", "--seeds", "1",
+            "--out", str(tmp_path / "s"), *FAST]
+    for shard in ("0/2", "1/2"):
+        code, _, err = run(args + ["--shard", shard], capsys)
+        assert code == 0, err
+        assert not (tmp_path / "s" / "table.md").exists()
+    assert len(list((tmp_path / "s" / "runs").glob("*/result.json"))) == 2
+    t0 = time.perf_counter()
+    code, out, err = run(args + ["--json"], capsys)
+    assert code == 0, err
+    assert time.perf_counter() - t0 < 10
+    assert [r["row"] for r in json.loads(out)["rows"]] == ["MRPM-u", "MRPM-uc"]
+
+
 def test_local_pool_and_ray_give_the_same_table(tmp_path, capsys):
     """Two workers of the local pool, then a real local Ray instance, on the same jobs:
     the runs are seeded, so both tables agree exactly."""
@@ -117,6 +134,7 @@ def test_local_pool_and_ray_give_the_same_table(tmp_path, capsys):
     (["compare", "--case", "2x3"], "case"),
     (["compare", "--executor", "slurm"], "unknown executor 'slurm'"),
     (["ablate", "--address", "auto"], "--address applies to --executor ray only"),
+    (["ablate", "--shard", "2/2"], "--shard must be I/N"),
 ])
 def test_bad_input_exits_2_with_one_line(argv, message, capsys, tmp_path):
     code, out, err = run(argv + ["--out", str(tmp_path / "s"), *FAST], capsys)

@@ -24,8 +24,10 @@ FirstSeed = Annotated[int, typer.Option("--first-seed", min=0, help="First train
 Episodes = Annotated[Optional[int], typer.Option("--episodes", "-n", min=1, help="Held-out evaluation episodes per run (default: the preset's eval.episodes, 100000 in the 2v3, 3v5 and paper presets).")]
 EvalSeed = Annotated[int, typer.Option("--eval-seed", min=0, help="Evaluation seed (episodes disjoint from training).")]
 Jobs = Annotated[int, typer.Option("--jobs", "-j", min=1, help="Local executor: runs at once; each gets cores/jobs torch threads.")]
+SweepThreads = Annotated[Optional[int], typer.Option("--threads", min=1, help="Local executor: torch threads per run (default: cores / --jobs).")]
 Executor = Annotated[str, typer.Option("--executor", metavar="local|ray", help="local: a process pool on this machine; ray: one Ray task per run (pip install 'mrpm[ray]').")]
 Address = Annotated[Optional[str], typer.Option("--address", metavar="ADDR", help="Ray cluster address (e.g. auto or HOST:6379); default: start a local Ray instance.")]
+Shard = Annotated[Optional[str], typer.Option("--shard", metavar="I/N", help="Run only every N-th job starting at I (0 <= I < N), e.g. one SLURM array task each; no table is written. Run the sweep once more without --shard to gather the table.")]
 SweepOut = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Sweep folder (default: $MRPM_RUNS_DIR or runs/, then a name from the arguments). Run again to reuse finished runs.")]
 
 
@@ -40,7 +42,7 @@ def _split(text: str, known: tuple[str, ...], what: str) -> list[str]:
 
 def _sweep(kind: str, cases, labels: list[str], make_jobs, seeds: int, first_seed: int,
            preset, overrides, episodes, eval_seed, jobs, executor, address, out, device,
-           as_json, quiet, by: str) -> None:
+           as_json, quiet, by: str, shard: str | None, threads: int | None) -> None:
     if executor not in EXECUTORS:
         raise ConfigError(f"unknown executor {executor!r} (known: {', '.join(EXECUTORS)})")
     if address is not None and executor != "ray":
@@ -52,21 +54,37 @@ def _sweep(kind: str, cases, labels: list[str], make_jobs, seeds: int, first_see
         cfg = load_config(preset, case, list(overrides))
         n = episodes or cfg.eval.episodes
         all_jobs += make_jobs(case, cfg, n)
+    part = _parse_shard(shard)
     preset_name = Path(preset).stem if preset else "default"
     sweep_dir = out or runs_dir() / f"{kind}-{'-'.join(cases)}-{preset_name}"
     spec = {"command": kind, "cases": cases, "rows": labels, "seeds": seeds,
             "first_seed": first_seed, "preset": preset, "overrides": list(overrides),
             "episodes": episodes, "eval_seed": eval_seed, "executor": executor}
-    summary = run_sweep(all_jobs, sweep_dir, by, spec, executor, jobs, device, address, quiet)
+    if part is not None:
+        all_jobs = all_jobs[part[0]::part[1]]
+    summary = run_sweep(all_jobs, sweep_dir, by, spec, executor, jobs, device, address, quiet,
+                        tables=part is None, threads=threads)
     if as_json:
         emit_json(summary)
-    else:
+    elif part is None:
         typer.echo((sweep_dir / "table.md").read_text(), err=True)
         stderr.print(f"sweep written to {sweep_dir}", highlight=False)
     if summary["failed"]:
         stderr.print(f"mrpm: {len(summary['failed'])} run(s) failed: "
                      f"{', '.join(summary['failed'])}", highlight=False)
         raise typer.Exit(1)
+
+
+def _parse_shard(shard: str | None) -> tuple[int, int] | None:
+    if shard is None:
+        return None
+    try:
+        i, n = (int(x) for x in shard.split("/"))
+    except ValueError:
+        i, n = -1, 0
+    if not 0 <= i < n:
+        raise ConfigError(f"--shard must be I/N with 0 <= I < N, not {shard!r}")
+    return i, n
 
 
 def compare(
@@ -80,6 +98,8 @@ def compare(
     episodes: Episodes = None,
     eval_seed: EvalSeed = 0,
     jobs: Jobs = 1,
+    shard: Shard = None,
+    threads: SweepThreads = None,
     executor: Executor = "local",
     address: Address = None,
     out: SweepOut = None,
@@ -106,7 +126,8 @@ def compare(
         return out_jobs
 
     _sweep("compare", cases, names, make_jobs, seeds, first_seed, preset, overrides, episodes,
-           eval_seed, jobs, executor, address, out, device, as_json, quiet, by="method")
+           eval_seed, jobs, executor, address, out, device, as_json, quiet, by="method", shard=shard,
+           threads=threads)
 
 
 def ablate(
@@ -120,6 +141,8 @@ def ablate(
     episodes: Episodes = None,
     eval_seed: EvalSeed = 0,
     jobs: Jobs = 1,
+    shard: Shard = None,
+    threads: SweepThreads = None,
     executor: Executor = "local",
     address: Address = None,
     out: SweepOut = None,
@@ -139,4 +162,4 @@ def ablate(
 
     _sweep("ablate", cases, variants, make_jobs, seeds, first_seed, preset, overrides,
            episodes, eval_seed, jobs, executor, address, out, device, as_json, quiet,
-           by="variant")
+           by="variant", shard=shard, threads=threads)

@@ -34,10 +34,11 @@ def threads_per_job(jobs: int) -> int:
     return max(1, (os.cpu_count() or 1) // jobs)
 
 
-def run_local(jobs: list[Job], sweep_dir: Path, workers: int, device: str
-              ) -> Iterator[tuple[Job, dict]]:
-    """Run ``jobs`` in a pool of ``workers`` processes (in this process when 1)."""
-    threads = threads_per_job(workers)
+def run_local(jobs: list[Job], sweep_dir: Path, workers: int, device: str,
+              threads: int | None = None) -> Iterator[tuple[Job, dict]]:
+    """Run ``jobs`` in a pool of ``workers`` processes (in this process when 1), each
+    with ``threads`` torch threads (default: its share of the cores)."""
+    threads = threads or threads_per_job(workers)
     if workers == 1:
         for job in jobs:
             yield job, _safe_run(job, str(sweep_dir), device, threads)
@@ -81,7 +82,8 @@ def run_ray(jobs: list[Job], sweep_dir: Path, address: str | None, device: str
 
 
 def run_jobs(jobs: list[Job], sweep_dir: Path, executor: str, workers: int, device: str,
-             address: str | None = None) -> Iterator[tuple[Job, dict]]:
+             address: str | None = None, threads: int | None = None
+             ) -> Iterator[tuple[Job, dict]]:
     """Finished jobs first (from disk), then the rest on the chosen executor."""
     todo = []
     for job in jobs:
@@ -95,4 +97,4 @@ def run_jobs(jobs: list[Job], sweep_dir: Path, executor: str, workers: int, devi
     if executor == "ray":
         yield from run_ray(todo, sweep_dir, address, device)
     else:
-        yield from run_local(todo, sweep_dir, workers, device)
+        yield from run_local(todo, sweep_dir, workers, device, threads)

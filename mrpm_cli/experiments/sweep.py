@@ -35,8 +35,9 @@ def _finite(obj):
 
 def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: str = "local",
               workers: int = 1, device: str = "cpu", address: str | None = None,
-              quiet: bool = False) -> dict:
-    """Run (or reuse) every job, then write the table, the figures and results.json.
+              quiet: bool = False, tables: bool = True, threads: int | None = None) -> dict:
+    """Run (or reuse) every job, then (with ``tables``) write the table, the figures and
+    results.json.
     Returns the summary that ``--json`` prints; ``summary["failed"]`` lists failed jobs."""
     for job in jobs:
         job.config()  # bad input stops the sweep before any work
@@ -44,7 +45,8 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
     write_text_atomic(sweep_dir / "sweep.yaml", yaml.safe_dump(spec, sort_keys=False))
     results, failed = [], []
     with progress_bar(f"sweep {sweep_dir.name}", len(jobs), quiet) as bar:
-        for job, result in run_jobs(jobs, sweep_dir, executor, workers, device, address):
+        for job, result in run_jobs(jobs, sweep_dir, executor, workers, device, address,
+                                        threads):
             if "error" in result:
                 failed.append(result)
                 stderr.print(f"job {job.name} failed: {result['error']}", highlight=False)
@@ -56,6 +58,10 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
             bar.advance(1, f"{len(results)} done, {len(failed)} failed")
     order = list(dict.fromkeys(row_label(j.to_dict(), by) for j in jobs))
     rows = table_rows(results, by, order)
+    summary = {"sweep": str(sweep_dir), "rows": rows, "jobs": len(jobs),
+               "failed": [f["name"] for f in failed]}
+    if not tables:
+        return _finite(summary)
     episodes = jobs[0].episodes if jobs else 0
     write_text_atomic(sweep_dir / "table.md", markdown(rows, episodes))
     write_text_atomic(sweep_dir / "table.csv", csv_text(rows))
@@ -64,9 +70,8 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
     write_text_atomic(sweep_dir / "results.json",
                       json.dumps(_finite({"spec": spec, "results": results,
                                           "failed": failed}), indent=1))
-    return _finite({"sweep": str(sweep_dir), "table_md": str(sweep_dir / "table.md"),
-                    "table_csv": str(sweep_dir / "table.csv"), "figures": figures,
-                    "rows": rows, "jobs": len(jobs), "failed": [f["name"] for f in failed]})
+    return _finite({**summary, "table_md": str(sweep_dir / "table.md"),
+                    "table_csv": str(sweep_dir / "table.csv"), "figures": figures})
 
 
 def check_sweep_folder(sweep_dir: Path) -> None:
