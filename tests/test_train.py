@@ -152,6 +152,9 @@ def test_evaluate_a_trained_run(tmp_path, capsys):
     cols, _ = read_table(run / "eval.h5")
     # evaluation seeds lie in their own space (rng.EVAL_SPACE), never a training seed
     assert all(int(s) >> 32 >= (1 << 30) for s in cols["seed"])
+    elsewhere = tmp_path / "new" / "folder"  # --out may name a folder that does not exist
+    assert main(["evaluate", str(run), "--episodes", "8", "-q", "--out", str(elsewhere)]) == 0
+    assert (elsewhere / "eval.h5").is_file() and (elsewhere / "config.yaml").is_file()
     (run / "best_team.pt").write_bytes(b"junk")
     assert main(["evaluate", str(run), "--episodes", "8", "-q"]) == 2
     assert "corrupt" in capsys.readouterr().err

@@ -46,6 +46,8 @@ def evaluate(
                               "not apply (use --set to change a field)")
         cfg, policy = best_team_policy(run, dev, overrides or ())
         name, folder = run.name, out or run
+        if out is not None:
+            prepare_run_folder(out, cfg, kind="evaluate-run")
 
         def make_policy(env):
             return policy

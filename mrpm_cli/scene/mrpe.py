@@ -67,6 +67,19 @@ def _bf_vec(x: torch.Tensor) -> torch.Tensor:
     return x.permute(2, 1, 0)
 
 
+def _take(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    """Rows ``idx`` of a (B, ...) view, in the same storage order (batch last stays last)."""
+    order = sorted(range(x.dim()), key=lambda d: -x.stride(d))
+    inverse = sorted(range(x.dim()), key=order.__getitem__)
+    return x.index_select(0, idx).permute(order).contiguous().permute(inverse)
+
+
+def select_episodes(state: SceneState, idx: torch.Tensor) -> SceneState:
+    """The episodes ``idx`` of a batch, as a smaller batch in the same layout."""
+    fields = {k: _take(v, idx) for k, v in state.__dict__.items() if k != "step"}
+    return SceneState(**fields, step=state.step)
+
+
 class MRPE:
     """The scene's rules for one SceneConfig, on one device."""
 

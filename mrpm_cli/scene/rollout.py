@@ -11,7 +11,7 @@ from ..config import RewardConfig, SceneConfig
 from ..fitness import member_fitness, team_fitness
 from ..rewards import (RewardTerms, end_sharp_values, episode_terms, step_sharp_values,
                        team_reward, usual_reward)
-from .mrpe import MRPE, SceneState
+from .mrpe import MRPE, SceneState, select_episodes
 
 
 class Policy(Protocol):
@@ -53,24 +53,34 @@ class EpisodeRecord:
 
 
 def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
-         keep_terms: bool = False, record: bool = False) -> EpisodeResults:
+         keep_terms: bool = False, record: bool = False, compact: bool = False
+         ) -> EpisodeResults:
     """Play one batch of episodes to the end (all done, or T) and summarise them.
     ``keep_terms`` keeps every reward term per step; ``record`` every step's observations,
-    actions and positions (``EpisodeResults.record``)."""
+    actions and positions (``EpisodeResults.record``). ``compact`` drops finished episodes
+    from the batch as it goes (same results, fewer steps computed); it needs a policy that
+    takes any batch size and cannot be combined with ``record``."""
     cfg: SceneConfig = env.cfg
     nd = env.n_def
     state, obs = env.reset(seeds)
-    usual, sharp, mask = [], [], []
+    b, steps = state.seeds.shape[0], cfg.n_steps
+    # Per-step reward inputs of every episode; rows of finished episodes stay 0 / masked.
+    usual = torch.zeros(b, steps, nd, dtype=env.dtype, device=env.device)
+    sharp = torch.zeros_like(usual)
+    mask = torch.zeros(b, steps, nd, dtype=torch.bool, device=env.device)
+    rows = torch.arange(b, device=env.device)  # original index of each episode in play
+    finished: list[tuple[torch.Tensor, SceneState]] = []
     obs_l, act_l, term_l, pos_l, run_l = [obs], [], [], [state.pos], [state.running]
-    while state.step < cfg.n_steps and not bool(state.ended.all()):
+    while state.step < steps and not bool(state.ended.all()):
         with torch.no_grad():
             actions = policy(state, obs)
         state, obs, ev = env.step(state, actions)
-        usual.append(usual_reward(state.pos, state.running, state.arrived, cfg, reward,
-                                  env.center))
-        sharp.append(step_sharp_values(ev.nearest, ev.intercepted_by, ev.arrived,
-                                       ev.def_damaged, state.step, cfg, reward, env.dtype))
-        mask.append(ev.def_alive)
+        k = state.step - 1
+        usual[rows, k] = usual_reward(state.pos, state.running, state.arrived, cfg, reward,
+                                      env.center)
+        sharp[rows, k] = step_sharp_values(ev.nearest, ev.intercepted_by, ev.arrived,
+                                           ev.def_damaged, state.step, cfg, reward, env.dtype)
+        mask[rows, k] = ev.def_alive
         if record:
             intruders_done = ev.ended & ~state.running[:, nd:].any(-1)  # (B,)
             obs_l.append(obs)
@@ -78,13 +88,27 @@ def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
             term_l.append(ev.def_damaged | intruders_done[:, None])
             pos_l.append(state.pos)
             run_l.append(state.running)
+        elif compact and 4 * int(state.ended.sum()) >= len(rows) and state.step < steps:
+            done = state.ended.nonzero()[:, 0]
+            if len(done) < len(rows):
+                going = (~state.ended).nonzero()[:, 0]
+                finished.append((rows[done], select_episodes(state, done)))
+                rows, state, obs = rows[going], select_episodes(state, going), obs[going]
+    if finished:
+        finished.append((rows, state))
+        order = torch.cat([r for r, _ in finished]).argsort()
+        parts = [s for _, s in finished]
+        state = select_episodes(SceneState(**{
+            f: torch.cat([getattr(p, f) for p in parts]) for f in state.__dict__ if f != "step"},
+            step=state.step), order)
+    played = state.step
     rec = None
     if record:
         rec = EpisodeRecord(obs=torch.stack(obs_l, 1), actions=torch.stack(act_l, 1),
                             terminal=torch.stack(term_l, 1), pos=torch.stack(pos_l, 1),
                             running=torch.stack(run_l, 1))
-    return summarise(env, state, torch.stack(usual, 1), torch.stack(sharp, 1),
-                     torch.stack(mask, 1), reward, keep_terms, rec)
+    return summarise(env, state, usual[:, :played].contiguous(), sharp[:, :played].contiguous(),
+                     mask[:, :played].contiguous(), reward, keep_terms, rec)
 
 
 def summarise(env: MRPE, state: SceneState, usual: torch.Tensor, sharp: torch.Tensor,

@@ -1,0 +1,34 @@
+"""play(compact=True) drops finished episodes from the batch; the outcomes must not change."""
+
+import torch
+
+from mrpm_cli import rng
+from mrpm_cli.config import build_config
+from mrpm_cli.policies.scripted import make_scripted
+from mrpm_cli.scene import MRPE
+from mrpm_cli.scene.rollout import play
+
+FIELDS = ("seeds", "success", "damaged_intruders", "arrived_intruders", "surviving_defenders",
+          "completion_time", "team_fitness", "member_fitness")
+
+
+def test_compacted_batch_gives_the_same_episodes():
+    cfg = build_config("3v5", None, ["reward.variant=ur"])
+    env = MRPE(cfg.scene, torch.device("cpu"))
+    policy = make_scripted("greedy", cfg.scene)
+    seeds = rng.eval_seeds(0, 0, 96, torch.device("cpu"))
+    plain = play(env, policy, seeds, cfg.reward, keep_terms=True)
+    packed = play(env, policy, seeds, cfg.reward, keep_terms=True, compact=True)
+    ends = plain.final_state.end_step
+    assert ends.min() < ends.max()  # episodes end at different steps, so rows were dropped
+    for name in FIELDS:
+        assert torch.equal(getattr(plain, name), getattr(packed, name)), name
+    # r_usu on a smaller batch may round differently in the last bit (float32 reductions)
+    for name in ("team_reward_full", "team_reward"):
+        torch.testing.assert_close(getattr(plain, name), getattr(packed, name), rtol=1e-6,
+                                   atol=1e-4)
+    for name, a in plain.terms._asdict().items():
+        torch.testing.assert_close(a, getattr(packed.terms, name), rtol=0, atol=1e-6)
+    for name, a in plain.final_state.__dict__.items():
+        if name != "step":
+            assert torch.equal(a, getattr(packed.final_state, name)), name
