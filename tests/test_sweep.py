@@ -102,6 +102,7 @@ def test_shards_then_gather(tmp_path, capsys):
         assert code == 0, err
         assert not (tmp_path / "s" / "table.md").exists()
     assert len(list((tmp_path / "s" / "runs").glob("*/result.json"))) == 2
+    assert run(args + ["--shard", "5/6"], capsys)[0] == 0  # a shard with no job left
     t0 = time.perf_counter()
     code, out, err = run(args + ["--json"], capsys)
     assert code == 0, err
