@@ -1,6 +1,7 @@
 # Case 1 of the paper: 2 defenders against 3 intruders. Scene and rewards as SPEC.md;
-# Learner values are a provisional laptop budget (about 30 minutes on a 2-core machine);
-# they are not yet tuned to learn well: see docs/learners.md.
+# Learner values: a laptop budget (about 25 minutes on a 2-core machine), chosen in the
+# trials of docs/learners.md; at this budget the learners do not yet reach the scripted
+# defenders (docs/learners.md, Status).
 scene:
   n_def: 2
   n_int: 3
