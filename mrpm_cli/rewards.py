@@ -69,14 +69,18 @@ def step_sharp_values(nearest: torch.Tensor, intercepted_by: torch.Tensor,
     i~ at the start of the step (-1: none); T_e = step * dt."""
     t_e = step * scene.dt
     m = scene.n_int
-    is_near = (torch.arange(m, device=nearest.device) == nearest[..., None])  # (B, nd, M)
-    arr = arrived[:, None, :]
-    n_near = (arr & is_near).sum(-1).to(dtype)
-    n_other = (arr & ~is_near).sum(-1).to(dtype)
-    near_hit = (is_near & (intercepted_by >= 0)[:, None, :]).any(-1).to(dtype)
-    value = (n_near * reward.sv_arrive_nearest + n_other * (reward.sv_arrive_other / m)
-             + near_hit * reward.sv_intercept + def_damaged.to(dtype) * reward.sv_damaged)
-    return t_e * value
+    # batch-last (the scene's storage; torch vectorises over the innermost batch axis)
+    near = nearest.T[:, None, :]  # (n_def, 1, B)
+    is_near = torch.arange(m, device=nearest.device)[None, :, None] == near  # (n_def, M, B)
+    arr = arrived.T[None]  # (1, M, B)
+    n_near = (arr & is_near).sum(1)
+    n_other = arr.sum(1) - n_near
+    near_hit = (is_near & (intercepted_by.T >= 0)[None]).any(1)
+    value = (n_near.to(dtype) * reward.sv_arrive_nearest
+             + n_other.to(dtype) * (reward.sv_arrive_other / m)
+             + near_hit.to(dtype) * reward.sv_intercept
+             + def_damaged.T.to(dtype) * reward.sv_damaged)
+    return (t_e * value).T
 
 
 def end_sharp_values(success: torch.Tensor, def_running: torch.Tensor,
