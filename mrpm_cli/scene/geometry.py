@@ -51,13 +51,20 @@ def cpairs(p: torch.Tensor) -> torch.Tensor:
 def cswept_min_distance(p0: torch.Tensor, p1: torch.Tensor) -> torch.Tensor:
     """Minimum pair distance during a step of straight-line motion.
 
-    p0, p1: (2, N, B) at the start and the end of the step -> (N, N, B).
+    p0, p1: (2, N, B) at the start and the end of the step -> (N, N, B), symmetric; only
+    the pairs i < j are computed.
     """
-    r0 = cpairs(p0)
-    dr = cpairs(p1) - r0
+    n = p0.shape[1]
+    iu, ju = torch.triu_indices(n, n, 1, device=p0.device)
+    r0 = p0[:, ju] - p0[:, iu]  # (2, P, B)
+    dr = p1[:, ju] - p1[:, iu] - r0
     dd = dr[0] * dr[0] + dr[1] * dr[1]
     s = (-(r0[0] * dr[0] + r0[1] * dr[1]) / dd.clamp(min=1e-30)).clamp(0.0, 1.0)
-    return cnorm(r0 + s * dr)
+    d = cnorm(r0 + s * dr)  # (P, B)
+    out = torch.zeros(n, n, p0.shape[-1], dtype=p0.dtype, device=p0.device)
+    out[iu, ju] = d
+    out[ju, iu] = d
+    return out
 
 
 def first_argmin(d: torch.Tensor, dim: int) -> torch.Tensor:

@@ -68,7 +68,7 @@ def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
     usual = torch.zeros(b, steps, nd, dtype=env.dtype, device=env.device)
     sharp = torch.zeros_like(usual)
     mask = torch.zeros(b, steps, nd, dtype=torch.bool, device=env.device)
-    rows = torch.arange(b, device=env.device)  # original index of each episode in play
+    rows = slice(None)  # which episodes are still in the batch (indices once compacted)
     finished: list[tuple[torch.Tensor, SceneState]] = []
     obs_l, act_l, term_l, pos_l, run_l = [obs], [], [], [state.pos], [state.running]
     while state.step < steps and not bool(state.ended.all()):
@@ -88,10 +88,12 @@ def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
             term_l.append(ev.def_damaged | intruders_done[:, None])
             pos_l.append(state.pos)
             run_l.append(state.running)
-        elif compact and 4 * int(state.ended.sum()) >= len(rows) and state.step < steps:
+        elif compact and 4 * int(state.ended.sum()) >= len(obs) and state.step < steps:
             done = state.ended.nonzero()[:, 0]
-            if len(done) < len(rows):
+            if len(done) < len(obs):
                 going = (~state.ended).nonzero()[:, 0]
+                if isinstance(rows, slice):
+                    rows = torch.arange(b, device=env.device)
                 finished.append((rows[done], select_episodes(state, done)))
                 rows, state, obs = rows[going], select_episodes(state, going), obs[going]
     if finished:
