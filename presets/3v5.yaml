@@ -57,5 +57,5 @@ train:
   seed: 0
 eval:
   episodes: 100000
-  batch_size: 4096
+  batch_size: 8192      # episodes per evaluation batch: fastest of 2048-16384 here (docs/experiments.md)
   seed: 0

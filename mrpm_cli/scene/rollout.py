@@ -88,7 +88,7 @@ def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
             term_l.append(ev.def_damaged | intruders_done[:, None])
             pos_l.append(state.pos)
             run_l.append(state.running)
-        elif compact and 4 * int(state.ended.sum()) >= len(obs) and state.step < steps:
+        elif compact and 8 * int(state.ended.sum()) >= len(obs) and state.step < steps:
             done = state.ended.nonzero()[:, 0]
             if len(done) < len(obs):
                 going = (~state.ended).nonzero()[:, 0]
