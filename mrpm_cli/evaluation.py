@@ -96,7 +96,8 @@ def evaluate_policy(cfg: Config, make_policy: Callable[[MRPE], Policy], episodes
         for start in range(0, episodes, cfg.eval.batch_size):
             count = min(cfg.eval.batch_size, episodes - start)
             seeds = rng.eval_seeds(seed, start, count, device)
-            cols = episode_columns(play(env, policy, seeds, cfg.reward, compact=True))
+            with torch.inference_mode():  # no autograd bookkeeping at all
+                cols = episode_columns(play(env, policy, seeds, cfg.reward, compact=True))
             parts.append(cols)
             wins += int(cols["success"].sum())
             bar.advance(count, f"SR {wins / (start + count):.2%}")

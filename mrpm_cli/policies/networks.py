@@ -102,7 +102,7 @@ class StackedMLP(nn.Module):
         for l in range(self.layers):
             h = torch.baddbmm(self.bias(l)[sel].unsqueeze(1), h, self.weight(l)[sel])
             if l < self.layers - 1:
-                h = torch.relu(h)
+                h = h.relu_()  # in place: baddbmm does not need its output for backward
         return torch.sigmoid(h) if self.out_act == "sigmoid" and not logits else h
 
     # ---------------------------------------------------------------- flat vectors
