@@ -116,10 +116,15 @@ class NetConfig:
     layers: int = 5  # dense layers in actor and critic (paper: 5)
     actor_width: int = 64  # hidden units per layer (not given by the paper)
     critic_width: int = 64
+    # Factor on the relative-position inputs rho_ij / b_c of actors and critics (the
+    # observation itself stays as SPEC §1): 1 is the paper's input; larger values let an
+    # actor resolve an intruder a few units away without first growing huge weights.
+    rel_pos_scale: float = 1.0
 
     def validate(self) -> None:
         _require(self.layers >= 2, "net.layers must be at least 2")
         _require(self.actor_width >= 1 and self.critic_width >= 1, "net widths must be positive")
+        _require(self.rel_pos_scale > 0, "net.rel_pos_scale must be positive")
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,7 @@ def test_override_parses_yaml_values():
     ("scene.intruders=smart", "'proposed' or 'random'"),
     ("reward.variant=xyz", "reward.variant must be one of"),
     ("scene.dt=0.07", "whole number"),
+    ("net.rel_pos_scale=0", "rel_pos_scale must be positive"),
 ])
 def test_bad_overrides_are_rejected(override, message):
     with pytest.raises(ConfigError, match=message):

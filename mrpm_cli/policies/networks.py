@@ -33,13 +33,24 @@ from torch import nn
 
 from ..config import NetConfig, SceneConfig
 
-__all__ = ["ACT_DIM", "Critics", "StackedMLP", "TeamActors", "compose_flat", "make_target",
-           "own_action_inputs", "population_policy", "soft_update", "team_policy"]
+__all__ = ["ACT_DIM", "Critics", "StackedMLP", "TeamActors", "compose_flat", "input_scale",
+           "make_target", "own_action_inputs", "population_policy", "soft_update", "team_policy"]
 
 ACT_DIM = 5  # (up, down, left, right, stop), SPEC §1
 
 Tensor = torch.Tensor
 DeviceLike = torch.device | str | None
+
+
+def input_scale(obs_dim: int, rel_pos_scale: float, device: DeviceLike = None) -> Tensor | None:
+    """Per-input factors (obs_dim,) that multiply the relative positions rho_ij / b_c of
+    the observation (SPEC §1 layout: two halves p^{t-1}, p^t of 5 values per agent, the
+    defender's own block first, [x, y, vx, vy, Run]) by ``rel_pos_scale``; None for 1."""
+    if rel_pos_scale == 1.0:
+        return None
+    scale = torch.ones(2, obs_dim // 10, 5, device=device)
+    scale[:, 1:, :2] = rel_pos_scale
+    return scale.reshape(obs_dim)
 
 
 class StackedMLP(nn.Module):
@@ -137,18 +148,21 @@ class TeamActors(nn.Module):
 
     def __init__(self, n_teams: int, n_def: int, obs_dim: int, layers: int, width: int,
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None, rel_pos_scale: float = 1.0) -> None:
         super().__init__()
         self.n_teams, self.n_def, self.obs_dim = n_teams, n_def, obs_dim
         self.mlp = StackedMLP(n_teams * n_def, obs_dim, width, ACT_DIM, layers, "sigmoid",
                               device=device, dtype=dtype, generator=generator)
+        # a fixed input transform, not a parameter: flat vectors and checkpoints ignore it
+        self.register_buffer("in_scale", input_scale(obs_dim, rel_pos_scale, device),
+                             persistent=False)
 
     @classmethod
     def from_config(cls, n_teams: int, scene: SceneConfig, net: NetConfig,
                     device: DeviceLike = None, generator: torch.Generator | None = None) -> "TeamActors":
         """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig`` (layers, actor_width)."""
         return cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
-                   device=device, generator=generator)
+                   device=device, generator=generator, rel_pos_scale=net.rel_pos_scale)
 
     @property
     def agent_dim(self) -> int:
@@ -171,6 +185,8 @@ class TeamActors(nn.Module):
             raise ValueError(f"obs must be (P={P}, B, n_def={n}, obs_dim={self.obs_dim}), "
                              f"got {tuple(obs.shape)}")
         B = obs.shape[1]
+        if self.in_scale is not None:
+            obs = obs * self.in_scale
         x = obs.permute(0, 2, 1, 3).reshape(P * n, B, self.obs_dim)  # (P*n_def, B, obs_dim)
         a = self.mlp(x)  # (P*n_def, B, 5)
         return a.reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)
@@ -184,6 +200,8 @@ class TeamActors(nn.Module):
                              f"got {tuple(obs.shape)}")
         if not 0 <= team < self.n_teams:
             raise IndexError(f"team {team} out of range for {self.n_teams} teams")
+        if self.in_scale is not None:
+            obs = obs * self.in_scale
         a = self.mlp(obs.transpose(0, 1), slice(team * n, (team + 1) * n), logits)  # (n_def, B, 5)
         return a.transpose(0, 1)
 
@@ -247,24 +265,28 @@ class Critics(nn.Module):
 
     def __init__(self, n_def: int, obs_dim: int, layers: int, width: int,
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None, rel_pos_scale: float = 1.0) -> None:
         super().__init__()
         self.n_def, self.obs_dim = n_def, obs_dim
         self.in_dim = n_def * (obs_dim + ACT_DIM)
         self.mlp = StackedMLP(n_def, self.in_dim, width, 1, layers, "none",
                               device=device, dtype=dtype, generator=generator)
+        self.register_buffer("in_scale", input_scale(obs_dim, rel_pos_scale, device),
+                             persistent=False)
 
     @classmethod
     def from_config(cls, scene: SceneConfig, net: NetConfig, device: DeviceLike = None,
                     generator: torch.Generator | None = None) -> "Critics":
         return cls(scene.n_def, scene.obs_dim, net.layers, net.critic_width,
-                   device=device, generator=generator)
+                   device=device, generator=generator, rel_pos_scale=net.rel_pos_scale)
 
     def forward(self, obs: Tensor, actions: Tensor) -> Tensor:
         n = self.n_def
         if obs.dim() != 3 or obs.shape[1:] != (n, self.obs_dim):
             raise ValueError(f"obs must be (B, {n}, {self.obs_dim}), got {tuple(obs.shape)}")
         B = obs.shape[0]
+        if self.in_scale is not None:
+            obs = obs * self.in_scale
         o = obs.reshape(1, B, n * self.obs_dim).expand(n, B, n * self.obs_dim)
         if actions.shape == (B, n, ACT_DIM):
             a = actions.reshape(1, B, n * ACT_DIM).expand(n, B, n * ACT_DIM)
