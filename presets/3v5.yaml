@@ -36,6 +36,8 @@ net:
                         # no worse in 10-minute trials (docs/learners.md)
   actor_width: 64       # not in the paper (Table 3 is missing)
   critic_width: 64
+  rel_pos_scale: 30.0   # not in the paper: relative positions enter the networks in units of
+                        # b_c/30 (the observation is unchanged); 1v1 learned 3-5x faster (docs/learners.md)
 maddpg:
   gamma: 0.95
   lr_actor: 0.001       # the paper: 0.02
