@@ -59,12 +59,15 @@ class StackedMLP(nn.Module):
     Parameters ``w{l}`` (M, d_l, d_{l+1}) and ``b{l}`` (M, d_{l+1}) for l = 0..layers-1,
     hidden widths ``width``, ReLU between layers, ``out_act`` ("sigmoid" or "none") at the
     end. ``generator`` (on ``device``, or on CPU: draws then move) makes init reproducible.
+    ``in_scale`` (in,), if given, multiplies every input first: a fixed transform, not a
+    parameter, so flat vectors and state dicts ignore it.
     """
 
     def __init__(self, n_models: int, in_dim: int, width: int, out_dim: int, layers: int,
                  out_act: str = "none", device: DeviceLike = None,
                  dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None,
+                 in_scale: Tensor | None = None) -> None:
         super().__init__()
         if layers < 1:
             raise ValueError("a StackedMLP needs at least one layer")
@@ -80,6 +83,10 @@ class StackedMLP(nn.Module):
             self.register_parameter(f"b{l}", nn.Parameter(
                 torch.empty(n_models, fan_out, device=device, dtype=dtype)))
         self.reset_parameters(generator)
+        if in_scale is not None and in_scale.shape != (in_dim,):
+            raise ValueError(f"in_scale must be ({in_dim},), got {tuple(in_scale.shape)}")
+        self.register_buffer("in_scale", None if in_scale is None else
+                             in_scale.to(device=device, dtype=dtype), persistent=False)
 
     @torch.no_grad()
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
@@ -109,7 +116,7 @@ class StackedMLP(nn.Module):
         """(M', B, in) -> (M', B, out), M' the models selected by ``models`` (all if None);
         ``logits`` skips the output activation."""
         sel = models if models is not None else slice(None)
-        h = x
+        h = x if self.in_scale is None else x * self.in_scale
         for l in range(self.layers):
             h = torch.baddbmm(self.bias(l)[sel].unsqueeze(1), h, self.weight(l)[sel])
             if l < self.layers - 1:
@@ -152,10 +159,8 @@ class TeamActors(nn.Module):
         super().__init__()
         self.n_teams, self.n_def, self.obs_dim = n_teams, n_def, obs_dim
         self.mlp = StackedMLP(n_teams * n_def, obs_dim, width, ACT_DIM, layers, "sigmoid",
-                              device=device, dtype=dtype, generator=generator)
-        # a fixed input transform, not a parameter: flat vectors and checkpoints ignore it
-        self.register_buffer("in_scale", input_scale(obs_dim, rel_pos_scale, device),
-                             persistent=False)
+                              device=device, dtype=dtype, generator=generator,
+                              in_scale=input_scale(obs_dim, rel_pos_scale, device))
 
     @classmethod
     def from_config(cls, n_teams: int, scene: SceneConfig, net: NetConfig,
@@ -178,6 +183,11 @@ class TeamActors(nn.Module):
     def device(self) -> torch.device:
         return self.mlp.w0.device
 
+    @property
+    def in_scale(self) -> Tensor | None:
+        """The actors' input factors (``input_scale``), None when there are none."""
+        return self.mlp.in_scale
+
     def forward(self, obs: Tensor) -> Tensor:
         """obs (P, B, n_def, obs_dim) -> actions (P, B, n_def, 5)."""
         P, n = self.n_teams, self.n_def
@@ -185,8 +195,6 @@ class TeamActors(nn.Module):
             raise ValueError(f"obs must be (P={P}, B, n_def={n}, obs_dim={self.obs_dim}), "
                              f"got {tuple(obs.shape)}")
         B = obs.shape[1]
-        if self.in_scale is not None:
-            obs = obs * self.in_scale
         x = obs.permute(0, 2, 1, 3).reshape(P * n, B, self.obs_dim)  # (P*n_def, B, obs_dim)
         a = self.mlp(x)  # (P*n_def, B, 5)
         return a.reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)
@@ -200,8 +208,6 @@ class TeamActors(nn.Module):
                              f"got {tuple(obs.shape)}")
         if not 0 <= team < self.n_teams:
             raise IndexError(f"team {team} out of range for {self.n_teams} teams")
-        if self.in_scale is not None:
-            obs = obs * self.in_scale
         a = self.mlp(obs.transpose(0, 1), slice(team * n, (team + 1) * n), logits)  # (n_def, B, 5)
         return a.transpose(0, 1)
 
@@ -269,10 +275,12 @@ class Critics(nn.Module):
         super().__init__()
         self.n_def, self.obs_dim = n_def, obs_dim
         self.in_dim = n_def * (obs_dim + ACT_DIM)
+        obs_scale = input_scale(obs_dim, rel_pos_scale, device)
+        joint_scale = None if obs_scale is None else torch.cat(
+            [obs_scale.repeat(n_def), torch.ones(n_def * ACT_DIM, device=device)])
         self.mlp = StackedMLP(n_def, self.in_dim, width, 1, layers, "none",
-                              device=device, dtype=dtype, generator=generator)
-        self.register_buffer("in_scale", input_scale(obs_dim, rel_pos_scale, device),
-                             persistent=False)
+                              device=device, dtype=dtype, generator=generator,
+                              in_scale=joint_scale)
 
     @classmethod
     def from_config(cls, scene: SceneConfig, net: NetConfig, device: DeviceLike = None,
@@ -285,8 +293,6 @@ class Critics(nn.Module):
         if obs.dim() != 3 or obs.shape[1:] != (n, self.obs_dim):
             raise ValueError(f"obs must be (B, {n}, {self.obs_dim}), got {tuple(obs.shape)}")
         B = obs.shape[0]
-        if self.in_scale is not None:
-            obs = obs * self.in_scale
         o = obs.reshape(1, B, n * self.obs_dim).expand(n, B, n * self.obs_dim)
         if actions.shape == (B, n, ACT_DIM):
             a = actions.reshape(1, B, n * ACT_DIM).expand(n, B, n * ACT_DIM)
