@@ -120,6 +120,10 @@ class NetConfig:
     # observation itself stays as SPEC §1): 1 is the paper's input; larger values let an
     # actor resolve an intruder a few units away without first growing huge weights.
     rel_pos_scale: float = 1.0
+    # Intruder blocks of the network input ordered nearest first, and each other agent's
+    # distance and unit direction appended (policies/features.py). Off is the paper's input.
+    sort_intruders: bool = False
+    polar_inputs: bool = False
 
     def validate(self) -> None:
         _require(self.layers >= 2, "net.layers must be at least 2")

@@ -52,6 +52,7 @@ def test_override_parses_yaml_values():
     ("reward.variant=xyz", "reward.variant must be one of"),
     ("scene.dt=0.07", "whole number"),
     ("net.rel_pos_scale=0", "rel_pos_scale must be positive"),
+    ("net.polar_inputs=2", "must be true or false"),
 ])
 def test_bad_overrides_are_rejected(override, message):
     with pytest.raises(ConfigError, match=message):

@@ -5,7 +5,7 @@ import torch
 from torch import nn
 
 from mrpm_cli.config import NetConfig, SceneConfig
-from mrpm_cli.policies.networks import (Critics, TeamActors, compose_flat, input_scale, make_target,
+from mrpm_cli.policies.networks import (Critics, TeamActors, compose_flat, make_target,
                                         own_action_inputs, population_policy, soft_update,
                                         team_policy)
 
@@ -165,32 +165,3 @@ def test_soft_update_math_and_frozen_target():
     c.mlp.w0.data.add_(1.0)
     soft_update(ct, c, 0.5)
     torch.testing.assert_close(ct.mlp.w0, c.mlp.w0 - 0.5)
-
-
-def test_input_scale_multiplies_only_relative_positions():
-    # 2v3: N = 5 agents, obs = [p^{t-1}, p^t] of 5 blocks of [x, y, vx, vy, Run] each
-    scale = input_scale(50, 30.0)
-    expected = [30.0 if (i % 25) >= 5 and i % 5 < 2 else 1.0 for i in range(50)]
-    assert scale.tolist() == expected  # e.g. index 5, 6 (agent 1's x, y), 30, 31 scaled
-    assert scale[[0, 1, 7, 9, 25, 26]].tolist() == [1.0] * 6  # own position, vel, Run
-    assert input_scale(50, 1.0) is None
-
-
-def test_rel_pos_scale_equals_scaled_observations():
-    scene = SceneConfig(n_def=2, n_int=3)
-    plain = NetConfig(layers=3, actor_width=8, critic_width=8)
-    scaled = NetConfig(layers=3, actor_width=8, critic_width=8, rel_pos_scale=30.0)
-    a1 = TeamActors.from_config(3, scene, plain, generator=torch.Generator().manual_seed(0))
-    a30 = TeamActors.from_config(3, scene, scaled, generator=torch.Generator().manual_seed(0))
-    c1 = Critics.from_config(scene, plain, generator=torch.Generator().manual_seed(1))
-    c30 = Critics.from_config(scene, scaled, generator=torch.Generator().manual_seed(1))
-    obs, act = torch.rand(3, 7, 2, 50), torch.rand(7, 2, 5)
-    manual = obs * input_scale(50, 30.0)
-    with torch.no_grad():
-        torch.testing.assert_close(a30(obs), a1(manual))
-        torch.testing.assert_close(a30.forward_team(obs[1], 1), a1.forward_team(manual[1], 1))
-        torch.testing.assert_close(c30(obs[0], act), c1(manual[0], act))
-        assert not torch.equal(a30(obs), a1(obs))
-    # the scale is an input transform: flat vectors, state dicts and targets ignore it
-    assert a30.flat().shape == a1.flat().shape and "in_scale" not in a30.state_dict()
-    torch.testing.assert_close(make_target(a30).in_scale, a30.in_scale)

@@ -32,25 +32,15 @@ import torch
 from torch import nn
 
 from ..config import NetConfig, SceneConfig
+from .features import JointFeatures, ObservationFeatures
 
-__all__ = ["ACT_DIM", "Critics", "StackedMLP", "TeamActors", "compose_flat", "input_scale",
-           "make_target", "own_action_inputs", "population_policy", "soft_update", "team_policy"]
+__all__ = ["ACT_DIM", "Critics", "StackedMLP", "TeamActors", "compose_flat", "make_target",
+           "own_action_inputs", "population_policy", "soft_update", "team_policy"]
 
 ACT_DIM = 5  # (up, down, left, right, stop), SPEC §1
 
 Tensor = torch.Tensor
 DeviceLike = torch.device | str | None
-
-
-def input_scale(obs_dim: int, rel_pos_scale: float, device: DeviceLike = None) -> Tensor | None:
-    """Per-input factors (obs_dim,) that multiply the relative positions rho_ij / b_c of
-    the observation (SPEC §1 layout: two halves p^{t-1}, p^t of 5 values per agent, the
-    defender's own block first, [x, y, vx, vy, Run]) by ``rel_pos_scale``; None for 1."""
-    if rel_pos_scale == 1.0:
-        return None
-    scale = torch.ones(2, obs_dim // 10, 5, device=device)
-    scale[:, 1:, :2] = rel_pos_scale
-    return scale.reshape(obs_dim)
 
 
 class StackedMLP(nn.Module):
@@ -59,15 +49,16 @@ class StackedMLP(nn.Module):
     Parameters ``w{l}`` (M, d_l, d_{l+1}) and ``b{l}`` (M, d_{l+1}) for l = 0..layers-1,
     hidden widths ``width``, ReLU between layers, ``out_act`` ("sigmoid" or "none") at the
     end. ``generator`` (on ``device``, or on CPU: draws then move) makes init reproducible.
-    ``in_scale`` (in,), if given, multiplies every input first: a fixed transform, not a
-    parameter, so flat vectors and state dicts ignore it.
+    ``in_transform``, if given, is a parameter-free module applied to every input first
+    (``features.py``); its ``out_dim`` is the first layer's width, ``in_dim`` stays the
+    raw input's.
     """
 
     def __init__(self, n_models: int, in_dim: int, width: int, out_dim: int, layers: int,
                  out_act: str = "none", device: DeviceLike = None,
                  dtype: torch.dtype = torch.float32,
                  generator: torch.Generator | None = None,
-                 in_scale: Tensor | None = None) -> None:
+                 in_transform: nn.Module | None = None) -> None:
         super().__init__()
         if layers < 1:
             raise ValueError("a StackedMLP needs at least one layer")
@@ -75,7 +66,8 @@ class StackedMLP(nn.Module):
             raise ValueError(f"out_act must be 'sigmoid' or 'none', not {out_act!r}")
         self.n_models, self.in_dim, self.out_dim, self.layers = n_models, in_dim, out_dim, layers
         self.out_act = out_act
-        self.dims = [in_dim] + [width] * (layers - 1) + [out_dim]
+        first = in_dim if in_transform is None else in_transform.out_dim
+        self.dims = [first] + [width] * (layers - 1) + [out_dim]
         for l in range(layers):
             fan_in, fan_out = self.dims[l], self.dims[l + 1]
             self.register_parameter(f"w{l}", nn.Parameter(
@@ -83,10 +75,7 @@ class StackedMLP(nn.Module):
             self.register_parameter(f"b{l}", nn.Parameter(
                 torch.empty(n_models, fan_out, device=device, dtype=dtype)))
         self.reset_parameters(generator)
-        if in_scale is not None and in_scale.shape != (in_dim,):
-            raise ValueError(f"in_scale must be ({in_dim},), got {tuple(in_scale.shape)}")
-        self.register_buffer("in_scale", None if in_scale is None else
-                             in_scale.to(device=device, dtype=dtype), persistent=False)
+        self.in_transform = in_transform
 
     @torch.no_grad()
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
@@ -116,7 +105,7 @@ class StackedMLP(nn.Module):
         """(M', B, in) -> (M', B, out), M' the models selected by ``models`` (all if None);
         ``logits`` skips the output activation."""
         sel = models if models is not None else slice(None)
-        h = x if self.in_scale is None else x * self.in_scale
+        h = x if self.in_transform is None else self.in_transform(x)
         for l in range(self.layers):
             h = torch.baddbmm(self.bias(l)[sel].unsqueeze(1), h, self.weight(l)[sel])
             if l < self.layers - 1:
@@ -155,19 +144,25 @@ class TeamActors(nn.Module):
 
     def __init__(self, n_teams: int, n_def: int, obs_dim: int, layers: int, width: int,
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None, rel_pos_scale: float = 1.0) -> None:
+                 generator: torch.Generator | None = None,
+                 features: ObservationFeatures | None = None) -> None:
         super().__init__()
         self.n_teams, self.n_def, self.obs_dim = n_teams, n_def, obs_dim
+        if features is not None and features.obs_dim != obs_dim:
+            raise ValueError(f"features expect obs_dim {features.obs_dim}, not {obs_dim}")
+        if features is not None and features.is_identity:
+            features = None
         self.mlp = StackedMLP(n_teams * n_def, obs_dim, width, ACT_DIM, layers, "sigmoid",
                               device=device, dtype=dtype, generator=generator,
-                              in_scale=input_scale(obs_dim, rel_pos_scale, device))
+                              in_transform=features)
 
     @classmethod
     def from_config(cls, n_teams: int, scene: SceneConfig, net: NetConfig,
                     device: DeviceLike = None, generator: torch.Generator | None = None) -> "TeamActors":
         """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig`` (layers, actor_width)."""
         return cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
-                   device=device, generator=generator, rel_pos_scale=net.rel_pos_scale)
+                   device=device, generator=generator,
+                   features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net))
 
     @property
     def agent_dim(self) -> int:
@@ -184,9 +179,9 @@ class TeamActors(nn.Module):
         return self.mlp.w0.device
 
     @property
-    def in_scale(self) -> Tensor | None:
-        """The actors' input factors (``input_scale``), None when there are none."""
-        return self.mlp.in_scale
+    def features(self) -> ObservationFeatures | None:
+        """The actors' input transform (``features.py``), None for the raw observation."""
+        return self.mlp.in_transform
 
     def forward(self, obs: Tensor) -> Tensor:
         """obs (P, B, n_def, obs_dim) -> actions (P, B, n_def, 5)."""
@@ -271,22 +266,25 @@ class Critics(nn.Module):
 
     def __init__(self, n_def: int, obs_dim: int, layers: int, width: int,
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None, rel_pos_scale: float = 1.0) -> None:
+                 generator: torch.Generator | None = None,
+                 features: ObservationFeatures | None = None) -> None:
         super().__init__()
         self.n_def, self.obs_dim = n_def, obs_dim
         self.in_dim = n_def * (obs_dim + ACT_DIM)
-        obs_scale = input_scale(obs_dim, rel_pos_scale, device)
-        joint_scale = None if obs_scale is None else torch.cat(
-            [obs_scale.repeat(n_def), torch.ones(n_def * ACT_DIM, device=device)])
+        if features is not None and features.obs_dim != obs_dim:
+            raise ValueError(f"features expect obs_dim {features.obs_dim}, not {obs_dim}")
+        joint = (None if features is None or features.is_identity
+                 else JointFeatures(features, n_def, ACT_DIM))
         self.mlp = StackedMLP(n_def, self.in_dim, width, 1, layers, "none",
                               device=device, dtype=dtype, generator=generator,
-                              in_scale=joint_scale)
+                              in_transform=joint)
 
     @classmethod
     def from_config(cls, scene: SceneConfig, net: NetConfig, device: DeviceLike = None,
                     generator: torch.Generator | None = None) -> "Critics":
         return cls(scene.n_def, scene.obs_dim, net.layers, net.critic_width,
-                   device=device, generator=generator, rel_pos_scale=net.rel_pos_scale)
+                   device=device, generator=generator,
+                   features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net))
 
     def forward(self, obs: Tensor, actions: Tensor) -> Tensor:
         n = self.n_def

@@ -1,0 +1,99 @@
+"""Fixed (parameter-free) transforms from the defender observation to network inputs.
+
+The observation is SPEC §1's and enters the replay buffer unchanged; these transforms
+only decide what the first dense layer of an actor or critic sees (``net.*`` keys):
+
+- ``rel_pos_scale``: the relative positions rho_ij / b_c are multiplied by this factor.
+- ``sort_intruders``: the intruder blocks are reordered nearest first (running ones
+  before done ones, by the distance in the current half p^t; the previous half p^{t-1}
+  follows the same order), so that "the nearest intruder" is always the same inputs.
+- ``polar_inputs``: for every other agent in both halves, its distance and unit direction
+  (3 values, computed from the scaled relative position) are appended.
+
+Layout of the observation (SPEC §1): two halves [p^{t-1}, p^t], each N = n_def + n_int
+blocks of 5 values; block 0 is the defender itself [x, y, vx, vy, Run], blocks 1..N-1
+the others [rho_ij (2), v_ij (2), Run_j], defenders first, then intruders.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ..config import NetConfig
+
+Tensor = torch.Tensor
+
+BLOCK = 5  # values per agent block in one half of the observation
+POLAR = 3  # distance and unit direction per other agent
+
+
+class ObservationFeatures(nn.Module):
+    """(..., obs_dim) observations -> (..., out_dim) network inputs; the identity when
+    every option is off (``is_identity``)."""
+
+    def __init__(self, n_def: int, n_int: int, rel_pos_scale: float = 1.0,
+                 sort_intruders: bool = False, polar_inputs: bool = False) -> None:
+        super().__init__()
+        self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
+        self.obs_dim = 2 * self.n_agents * BLOCK
+        self.rel_pos_scale = float(rel_pos_scale)
+        self.sort_intruders, self.polar_inputs = bool(sort_intruders), bool(polar_inputs)
+        others = 2 * (self.n_agents - 1)
+        self.out_dim = self.obs_dim + (others * POLAR if self.polar_inputs else 0)
+
+    @classmethod
+    def from_config(cls, n_def: int, n_int: int, net: NetConfig) -> "ObservationFeatures":
+        return cls(n_def, n_int, net.rel_pos_scale, net.sort_intruders, net.polar_inputs)
+
+    @property
+    def is_identity(self) -> bool:
+        return self.rel_pos_scale == 1.0 and not self.sort_intruders and not self.polar_inputs
+
+    def forward(self, obs: Tensor) -> Tensor:
+        if self.is_identity:
+            return obs
+        lead = obs.shape[:-1]
+        o = obs.reshape(*lead, 2, self.n_agents, BLOCK)
+        if self.rel_pos_scale != 1.0:
+            scale = torch.ones(self.n_agents, BLOCK, dtype=obs.dtype, device=obs.device)
+            scale[1:, :2] = self.rel_pos_scale
+            o = o * scale
+        if self.sort_intruders and self.n_int > 1:
+            o = self._sorted(o)
+        x = o.reshape(*lead, self.obs_dim)
+        if not self.polar_inputs:
+            return x
+        rel = o[..., 1:, :2]  # (..., 2, N-1, 2), already scaled
+        dist = rel.norm(dim=-1, keepdim=True)
+        unit = torch.where(dist > 0, rel / dist.clamp_min(1e-12), torch.zeros_like(rel))
+        polar = torch.cat([dist, unit], dim=-1).reshape(*lead, -1)
+        return torch.cat([x, polar], dim=-1)
+
+    def _sorted(self, o: Tensor) -> Tensor:
+        """Intruder blocks of both halves ordered by the current half's distance,
+        running intruders first (ties keep the slot order)."""
+        nd = self.n_def
+        ints = o[..., nd:, :]  # (..., 2, n_int, 5)
+        now = ints[..., 1, :, :]  # (..., n_int, 5)
+        dist2 = now[..., :2].square().sum(-1)
+        key = torch.where(now[..., 4] > 0.5, dist2, torch.full_like(dist2, float("inf")))
+        order = key.argsort(dim=-1, stable=True)  # (..., n_int); done blocks are all zero
+        idx = order.unsqueeze(-2).unsqueeze(-1).expand(ints.shape)
+        return torch.cat([o[..., :nd, :], torch.gather(ints, -2, idx)], dim=-2)
+
+
+class JointFeatures(nn.Module):
+    """A critic's joint input [n_def observations, n_def actions] -> each observation
+    through ``ObservationFeatures``, the actions unchanged."""
+
+    def __init__(self, features: ObservationFeatures, n_def: int, act_dim: int) -> None:
+        super().__init__()
+        self.features, self.n_def, self.act_dim = features, n_def, act_dim
+        self.out_dim = n_def * (features.out_dim + act_dim)
+
+    def forward(self, x: Tensor) -> Tensor:
+        split = self.n_def * self.features.obs_dim
+        obs = x[..., :split].reshape(*x.shape[:-1], self.n_def, self.features.obs_dim)
+        feats = self.features(obs).reshape(*x.shape[:-1], -1)
+        return torch.cat([feats, x[..., split:]], dim=-1)
