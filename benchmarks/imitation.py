@@ -1,0 +1,94 @@
+"""Can the actor network represent a pursuit policy? Behaviour cloning of `greedy`.
+
+    python benchmarks/imitation.py [--case 2v3] [--episodes 1500] [--steps 8000]
+                                   [--preset 2v3] [--threads 1]
+
+A diagnostic, not a learner: it plays `greedy` (lead pursuit of the nearest intruder) on
+training seeds, fits one actor of the preset's shape (``net.layers``, ``net.actor_width``)
+to its actions by mean-squared error (Adam, lr 1e-3, batches of 1024 defender steps),
+gives that actor to every defender and plays held-out evaluation seeds. One row per input
+transform (policies/features.py), plus greedy itself. If an actor cannot even imitate
+greedy from its inputs, no learner that trains it through those inputs will beat greedy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from mrpm_cli import rng
+from mrpm_cli.config import build_config
+from mrpm_cli.policies.features import ObservationFeatures
+from mrpm_cli.policies.networks import TeamActors, team_policy
+from mrpm_cli.policies.scripted import make_scripted
+from mrpm_cli.scene import MRPE
+from mrpm_cli.scene.rollout import play
+
+INPUTS = {  # row name -> (sort_intruders, polar_inputs); rel_pos_scale comes from the preset
+    "raw": (False, False),
+    "sorted": (True, False),
+    "polar": (False, True),
+    "sorted+polar": (True, True),
+}
+
+
+def imitate(cfg, sort: bool, polar: bool, states, actions, steps: int, seed: int):
+    """Fit one actor to (states, actions); return it as a team (every slot the same) and
+    the final mean-squared error."""
+    scene, net = cfg.scene, cfg.net
+    feats = ObservationFeatures(scene.n_def, scene.n_int, net.rel_pos_scale, sort, polar)
+    gen = torch.Generator().manual_seed(seed)
+    actor = TeamActors(1, 1, scene.obs_dim, net.layers, net.actor_width, generator=gen,
+                       features=feats)
+    opt = torch.optim.Adam(actor.parameters(), lr=1e-3)
+    for _ in range(steps):
+        i = torch.randint(0, len(states), (1024,), generator=gen)
+        loss = (actor(states[i].view(1, -1, 1, scene.obs_dim))[0, :, 0] - actions[i]).square().mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    team = TeamActors(1, scene.n_def, scene.obs_dim, net.layers, net.actor_width, features=feats)
+    team.load_flat(actor.flat().repeat(1, scene.n_def))
+    return team, loss.item()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", default="2v3")
+    ap.add_argument("--preset", default="2v3")
+    ap.add_argument("--episodes", type=int, default=1500, help="greedy episodes to imitate")
+    ap.add_argument("--eval-episodes", type=int, default=2000)
+    ap.add_argument("--steps", type=int, default=8000, help="Adam steps per row")
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    cfg = build_config(args.preset, args.case, [])
+    env = MRPE(cfg.scene, "cpu")
+    greedy = make_scripted("greedy", cfg.scene)
+    demo = play(env, greedy, rng.train_seeds(0, 0, args.episodes), cfg.reward, record=True).record
+    alive = demo.running[:, :-1, :cfg.scene.n_def]
+    states, actions = demo.obs[:, :-1][alive], demo.actions[alive]
+    held_out = rng.eval_seeds(0, 0, args.eval_episodes)
+    print(f"# {args.case}, preset {args.preset} (layers {cfg.net.layers}, width "
+          f"{cfg.net.actor_width}, rel_pos_scale {cfg.net.rel_pos_scale}), {len(states)} "
+          f"greedy defender steps from {args.episodes} training episodes, {args.steps} Adam "
+          f"steps, {args.eval_episodes} held-out episodes, {args.threads} thread(s)")
+    print("| inputs | final MSE | SR | damaged intruders | surviving defenders | fit s |")
+    print("|---|---|---|---|---|---|")
+    for name, (sort, polar) in INPUTS.items():
+        t0 = time.perf_counter()
+        team, mse = imitate(cfg, sort, polar, states, actions, args.steps, seed=0)
+        fit = time.perf_counter() - t0
+        r = play(env, team_policy(team, 0), held_out, cfg.reward)
+        print(f"| {name} | {mse:.4f} | {r.success.float().mean():.1%} | "
+              f"{r.damaged_intruders.float().mean():.2f} | "
+              f"{r.surviving_defenders.float().mean():.2f} | {fit:.0f} |", flush=True)
+    r = play(env, greedy, held_out, cfg.reward)
+    print(f"| greedy itself | | {r.success.float().mean():.1%} | "
+          f"{r.damaged_intruders.float().mean():.2f} | {r.surviving_defenders.float().mean():.2f} | |")
+
+
+if __name__ == "__main__":
+    main()
