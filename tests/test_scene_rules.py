@@ -269,6 +269,27 @@ def test_usual_reward_by_hand():
     assert float(r[0]) == pytest.approx((1.0 + 0.0) / 2, abs=1e-12)
 
 
+def test_usual_reward_across_an_interception_by_hand():
+    """1v2: D0 (150, 100) is 1 unit from I0 (151, 100); I1 (100, 160) is 60 from the centre
+    and 78.1 from D0. Before I0 is intercepted, i~ = I0:
+    k(0.255 - 0.005) + (0.255 + 0.3)/2; after, i~ = I1 and D_I0 = 1:
+    k(0.3 - 0.3905) + (1 + 0.3)/2. The switch of i~ costs more than D_I0 gains once
+    k > 0.3725 / 0.3405 = 1.094, so k_alpha = 2 makes an interception lower r_usu."""
+    sc = scene(1, 2)
+    c = torch.tensor(sc.center, dtype=F64)
+    pos = torch.tensor([[[150.0, 100.0], [151.0, 100.0], [100.0, 160.0]]], dtype=F64)
+    d_i1 = math.hypot(50, 60) / 200
+    for k in (2.0, 0.5):
+        rw = RewardConfig(k_alpha=k)
+        before = usual_reward(pos, torch.tensor([[True, True, True]]),
+                              torch.tensor([[False, False]]), sc, rw, c)[0, 0]
+        after = usual_reward(pos, torch.tensor([[True, False, True]]),
+                             torch.tensor([[False, False]]), sc, rw, c)[0, 0]
+        assert float(before) == pytest.approx(k * (0.255 - 0.005) + (0.255 + 0.3) / 2, abs=1e-12)
+        assert float(after) == pytest.approx(k * (0.3 - d_i1) + (1 + 0.3) / 2, abs=1e-12)
+        assert (after < before) if k == 2.0 else (after > before)
+
+
 def test_sharp_values_by_hand():
     """2v3, step 50 (T_e = 5): intruder 0 arrives, intruder 1 is intercepted by D0,
     D1 is damaged. D0's nearest is I0, D1's is I1."""
