@@ -15,7 +15,7 @@ from mrpm_cli.learners.trainer import Trainer
 def test_learners_learn_to_intercept(method, overrides):
     cfg = build_config("easy1v1", overrides=[f"train.method={method}", *overrides])
     trainer = Trainer(cfg, torch.device("cpu"))
-    untrained_sr, _ = trainer.test()  # the initial candidates, 200 test episodes
+    untrained_sr = trainer.test()[0]  # the initial candidates, 200 test episodes
     for _ in range(cfg.train.generations):
         row = trainer.step()
     trained_sr = row["test_success_rate"]

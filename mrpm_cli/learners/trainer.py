@@ -105,6 +105,7 @@ class Trainer:
         test = self.test() if self.generation % cfg.train.test_every == 0 else None
         row.update(test_success_rate=test[0] if test else math.nan,
                    test_fitness=test[1] if test else math.nan,
+                   test_damaged=test[2] if test else math.nan,
                    best_test_fitness=self.best_test_fitness,
                    best_test_success_rate=self.best_test_success)
         self.wall_time += time.perf_counter() - t0
@@ -190,9 +191,10 @@ class Trainer:
             teams.append(self.pg.actor.flat())
         return torch.cat(teams)
 
-    def test(self) -> tuple[float, float]:
+    def test(self) -> tuple[float, float, float]:
         """Noise-free test episodes of every candidate on shared fresh seeds; the best by
-        mean F_T may become x*. Returns that candidate's (SR, mean F_T)."""
+        mean F_T may become x*. Returns that candidate's (SR, mean F_T, mean damaged
+        intruders)."""
         cfg, n = self.cfg, self.cfg.train.test_episodes
         teams = self.candidates()
         actors = TeamActors.from_config(teams.shape[0], cfg.scene, cfg.net, self.device)
@@ -202,11 +204,12 @@ class Trainer:
         res = play(self.env, population_policy(actors), seeds.repeat(teams.shape[0]), cfg.reward)
         fit = res.team_fitness.reshape(-1, n).mean(1)
         sr = res.success.reshape(-1, n).float().mean(1)
+        damaged = res.damaged_intruders.reshape(-1, n).float().mean(1)
         k = int(fit.argmax())
         if float(fit[k]) > self.best_test_fitness:
             self.best = teams[k].clone()
             self.best_test_fitness, self.best_test_success = float(fit[k]), float(sr[k])
-        return float(sr[k]), float(fit[k])
+        return float(sr[k]), float(fit[k]), float(damaged[k])
 
     def best_team(self) -> Tensor:
         """x* (D,); before the first test, the first candidate (reading it changes nothing,
