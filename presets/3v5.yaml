@@ -25,10 +25,12 @@ scene:
   random_accel_std: 2.0 # not in the paper
 reward:
   variant: full
-  k_alpha: 2.0          # not in the paper: SPEC §2
+  k_alpha: 0.5          # not in the paper (SPEC §2 left it open). At 2 an interception lowers
+                        # r_usu (i~ switches to a farther intruder); at 0.5 it raises it (docs/learners.md)
   sv_arrive_nearest: -1.0
   sv_arrive_other: -1.0
-  sv_intercept: 2.0
+  sv_intercept: 10.0    # the paper: +2 T_e. With several intruders +2 T_e was too weak to learn
+                        # interceptions at this budget; +10 T_e learned 1v2 and 2v3 (docs/learners.md)
   sv_damaged: -2.0
   sv_end: 5.0           # sign of (d) as SPEC §2 (the paper's print swaps it)
 net:
@@ -38,6 +40,8 @@ net:
   critic_width: 64
   rel_pos_scale: 30.0   # not in the paper: relative positions enter the networks in units of
                         # b_c/30 (the observation is unchanged); 1v1 learned 3-5x faster (docs/learners.md)
+  sort_intruders: true  # not in the paper: intruder inputs nearest first, and each agent's distance
+  polar_inputs: true    # and direction appended; without them an actor cannot even imitate greedy
 maddpg:
   gamma: 0.95
   lr_actor: 0.001       # the paper: 0.02

@@ -81,19 +81,3 @@ class ObservationFeatures(nn.Module):
         order = key.argsort(dim=-1, stable=True)  # (..., n_int); done blocks are all zero
         idx = order.unsqueeze(-2).unsqueeze(-1).expand(ints.shape)
         return torch.cat([o[..., :nd, :], torch.gather(ints, -2, idx)], dim=-2)
-
-
-class JointFeatures(nn.Module):
-    """A critic's joint input [n_def observations, n_def actions] -> each observation
-    through ``ObservationFeatures``, the actions unchanged."""
-
-    def __init__(self, features: ObservationFeatures, n_def: int, act_dim: int) -> None:
-        super().__init__()
-        self.features, self.n_def, self.act_dim = features, n_def, act_dim
-        self.out_dim = n_def * (features.out_dim + act_dim)
-
-    def forward(self, x: Tensor) -> Tensor:
-        split = self.n_def * self.features.obs_dim
-        obs = x[..., :split].reshape(*x.shape[:-1], self.n_def, self.features.obs_dim)
-        feats = self.features(obs).reshape(*x.shape[:-1], -1)
-        return torch.cat([feats, x[..., split:]], dim=-1)

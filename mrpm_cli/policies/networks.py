@@ -32,7 +32,7 @@ import torch
 from torch import nn
 
 from ..config import NetConfig, SceneConfig
-from .features import JointFeatures, ObservationFeatures
+from .features import ObservationFeatures
 
 __all__ = ["ACT_DIM", "Critics", "StackedMLP", "TeamActors", "compose_flat", "make_target",
            "own_action_inputs", "population_policy", "soft_update", "team_policy"]
@@ -257,7 +257,8 @@ class Critics(nn.Module):
     """The n_def centralised MADDPG critics (Eq. 10), stacked.
 
     Critic i maps the joint input [all observations (n_def*obs_dim), all actions
-    (n_def*5)] to Q_i through ``layers`` dense layers (ReLU, linear output).
+    (n_def*5)] to Q_i through ``layers`` dense layers (ReLU, linear output); each
+    observation passes through the input ``features`` (``features.py``) first.
     ``forward(obs, actions)`` -> (B, n_def), column i = Q_i. ``obs`` is (B, n_def, obs_dim)
     shared by all critics; ``actions`` is (B, n_def, 5) shared, or (n_def, B, n_def, 5)
     with ``actions[i]`` the joint action critic i sees (the actor update of Eq. 9 puts
@@ -273,11 +274,11 @@ class Critics(nn.Module):
         self.in_dim = n_def * (obs_dim + ACT_DIM)
         if features is not None and features.obs_dim != obs_dim:
             raise ValueError(f"features expect obs_dim {features.obs_dim}, not {obs_dim}")
-        joint = (None if features is None or features.is_identity
-                 else JointFeatures(features, n_def, ACT_DIM))
-        self.mlp = StackedMLP(n_def, self.in_dim, width, 1, layers, "none",
-                              device=device, dtype=dtype, generator=generator,
-                              in_transform=joint)
+        # the observations go through the features once, before the n_def critics share them
+        self.features = None if features is None or features.is_identity else features
+        feat_dim = obs_dim if self.features is None else self.features.out_dim
+        self.mlp = StackedMLP(n_def, n_def * (feat_dim + ACT_DIM), width, 1, layers, "none",
+                              device=device, dtype=dtype, generator=generator)
 
     @classmethod
     def from_config(cls, scene: SceneConfig, net: NetConfig, device: DeviceLike = None,
@@ -291,7 +292,8 @@ class Critics(nn.Module):
         if obs.dim() != 3 or obs.shape[1:] != (n, self.obs_dim):
             raise ValueError(f"obs must be (B, {n}, {self.obs_dim}), got {tuple(obs.shape)}")
         B = obs.shape[0]
-        o = obs.reshape(1, B, n * self.obs_dim).expand(n, B, n * self.obs_dim)
+        feats = obs if self.features is None else self.features(obs)
+        o = feats.reshape(1, B, -1).expand(n, B, feats.shape[1] * feats.shape[2])
         if actions.shape == (B, n, ACT_DIM):
             a = actions.reshape(1, B, n * ACT_DIM).expand(n, B, n * ACT_DIM)
         elif actions.shape == (n, B, n, ACT_DIM):
