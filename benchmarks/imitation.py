@@ -54,6 +54,14 @@ def imitate(cfg, sort: bool, polar: bool, states, actions, steps: int, seed: int
     return team, loss.item()
 
 
+def greedy_demonstrations(cfg, env: MRPE, episodes: int):
+    """(states, actions) of every running defender step of `greedy` on training seeds."""
+    demo = play(env, make_scripted("greedy", cfg.scene), rng.train_seeds(0, 0, episodes),
+                cfg.reward, record=True).record
+    alive = demo.running[:, :-1, :cfg.scene.n_def]
+    return demo.obs[:, :-1][alive], demo.actions[alive]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="2v3")
@@ -67,9 +75,7 @@ def main() -> None:
     cfg = build_config(args.preset, args.case, [])
     env = MRPE(cfg.scene, "cpu")
     greedy = make_scripted("greedy", cfg.scene)
-    demo = play(env, greedy, rng.train_seeds(0, 0, args.episodes), cfg.reward, record=True).record
-    alive = demo.running[:, :-1, :cfg.scene.n_def]
-    states, actions = demo.obs[:, :-1][alive], demo.actions[alive]
+    states, actions = greedy_demonstrations(cfg, env, args.episodes)
     held_out = rng.eval_seeds(0, 0, args.eval_episodes)
     print(f"# {args.case}, preset {args.preset} (layers {cfg.net.layers}, width "
           f"{cfg.net.actor_width}, rel_pos_scale {cfg.net.rel_pos_scale}), {len(states)} "

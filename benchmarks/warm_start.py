@@ -17,13 +17,10 @@ import argparse
 
 import torch
 
-from imitation import imitate
-from mrpm_cli import rng
+from imitation import greedy_demonstrations, imitate
 from mrpm_cli.config import build_config
 from mrpm_cli.learners.trainer import Trainer
-from mrpm_cli.policies.scripted import make_scripted
 from mrpm_cli.scene import MRPE
-from mrpm_cli.scene.rollout import play
 
 
 def main() -> None:
@@ -40,10 +37,7 @@ def main() -> None:
                                                 "train.method=maddpg", "train.test_every=10",
                                                 *args.sets])
     env = MRPE(cfg.scene, "cpu")
-    demo = play(env, make_scripted("greedy", cfg.scene), rng.train_seeds(0, 0, 1500),
-                cfg.reward, record=True).record
-    alive = demo.running[:, :-1, :cfg.scene.n_def]
-    team, mse = imitate(cfg, True, True, demo.obs[:, :-1][alive], demo.actions[alive], 8000, 0)
+    team, mse = imitate(cfg, True, True, *greedy_demonstrations(cfg, env, 1500), 8000, 0)
     trainer = Trainer(cfg, torch.device("cpu"))
     trainer.pg.actor.load_flat(team.flat())
     trainer.pg.actor_target.load_flat(team.flat())
