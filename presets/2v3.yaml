@@ -58,7 +58,7 @@ de:
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 500      # the paper: 3.5 million; 7 s a generation here with another job running (docs/learners.md)
+  generations: 500      # the paper: 3.5 million; about 50 minutes here (10.4 per minute, benchmarks/train.py)
   episodes_per_team: 1
   seed: 0
 eval:

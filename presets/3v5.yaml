@@ -58,7 +58,7 @@ de:
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 350      # the paper: 3.5 million; not re-timed since the sorted+polar inputs (docs/learners.md)
+  generations: 350      # the paper: 3.5 million; about 60 minutes here (5.9 per minute, benchmarks/train.py)
   episodes_per_team: 1
   seed: 0
 eval:
