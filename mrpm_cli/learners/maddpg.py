@@ -16,6 +16,7 @@ import torch
 from torch import Tensor
 
 from ..config import MADDPGConfig, NetConfig, SceneConfig
+from ..policies.features import ObservationFeatures
 from ..policies.networks import Critics, TeamActors, make_target, own_action_inputs, soft_update
 from .buffer import ReplayBuffer
 
@@ -28,6 +29,7 @@ class MADDPG:
         self.cfg = cfg
         self.actor = TeamActors.from_config(1, scene, net, device, generator)
         self.critics = Critics.from_config(scene, net, device, generator)
+        self.features = ObservationFeatures.from_config(scene.n_def, scene.n_int, net, device)
         self.actor_target = make_target(self.actor)
         self.critic_target = make_target(self.critics)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
@@ -46,10 +48,13 @@ class MADDPG:
         cfg = self.cfg
         b = self.buffer.sample(cfg.batch_size, generator)
         live = b.mask.sum().clamp(min=1.0)
+        # actors and critics share one input transform: apply it once per sampled batch
+        obs, next_obs = self.features(b.obs), self.features(b.next_obs)
         with torch.no_grad():
-            next_a = self.actor_target.forward_team(b.next_obs, 0)
-            y = b.rewards + cfg.gamma * (1 - b.done) * self.critic_target(b.next_obs, next_a)
-        q = self.critics(b.obs, b.actions)  # (batch, n_def)
+            next_a = self.actor_target.forward_team(next_obs, 0, transformed=True)
+            y = b.rewards + cfg.gamma * (1 - b.done) * self.critic_target(
+                next_obs, next_a, transformed=True)
+        q = self.critics(obs, b.actions, transformed=True)  # (batch, n_def)
         critic_loss = (b.mask * (q - y) ** 2).sum() / live  # Eq. 10
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
@@ -57,8 +62,9 @@ class MADDPG:
             torch.nn.utils.clip_grad_norm_(self.critics.parameters(), cfg.grad_clip)
         self.critic_opt.step()
 
-        logits = self.actor.forward_team(b.obs, 0, logits=True)
-        q_pi = self.critics(b.obs, own_action_inputs(b.actions, torch.sigmoid(logits)))  # Eq. 9
+        logits = self.actor.forward_team(obs, 0, logits=True, transformed=True)
+        q_pi = self.critics(obs, own_action_inputs(b.actions, torch.sigmoid(logits)),
+                            transformed=True)  # Eq. 9
         actor_loss = -(b.mask * q_pi).sum() / live
         if cfg.action_reg > 0:  # keeps the sigmoid out of saturation (as MADDPG's own code)
             actor_loss = actor_loss + cfg.action_reg * (b.mask[..., None] * logits ** 2).sum() / live

@@ -33,18 +33,24 @@ class ObservationFeatures(nn.Module):
     every option is off (``is_identity``)."""
 
     def __init__(self, n_def: int, n_int: int, rel_pos_scale: float = 1.0,
-                 sort_intruders: bool = False, polar_inputs: bool = False) -> None:
+                 sort_intruders: bool = False, polar_inputs: bool = False,
+                 device: torch.device | str | None = None) -> None:
         super().__init__()
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
         self.obs_dim = 2 * self.n_agents * BLOCK
         self.rel_pos_scale = float(rel_pos_scale)
+        scale = torch.ones(self.n_agents, BLOCK, device=device)  # per value of one half
+        scale[1:, :2] = self.rel_pos_scale
+        self.register_buffer("scale", scale, persistent=False)
         self.sort_intruders, self.polar_inputs = bool(sort_intruders), bool(polar_inputs)
         others = 2 * (self.n_agents - 1)
         self.out_dim = self.obs_dim + (others * POLAR if self.polar_inputs else 0)
 
     @classmethod
-    def from_config(cls, n_def: int, n_int: int, net: NetConfig) -> "ObservationFeatures":
-        return cls(n_def, n_int, net.rel_pos_scale, net.sort_intruders, net.polar_inputs)
+    def from_config(cls, n_def: int, n_int: int, net: NetConfig,
+                    device: torch.device | str | None = None) -> "ObservationFeatures":
+        return cls(n_def, n_int, net.rel_pos_scale, net.sort_intruders, net.polar_inputs,
+                   device)
 
     @property
     def is_identity(self) -> bool:
@@ -56,9 +62,7 @@ class ObservationFeatures(nn.Module):
         lead = obs.shape[:-1]
         o = obs.reshape(*lead, 2, self.n_agents, BLOCK)
         if self.rel_pos_scale != 1.0:
-            scale = torch.ones(self.n_agents, BLOCK, dtype=obs.dtype, device=obs.device)
-            scale[1:, :2] = self.rel_pos_scale
-            o = o * scale
+            o = o * self.scale
         if self.sort_intruders and self.n_int > 1:
             o = self._sorted(o)
         x = o.reshape(*lead, self.obs_dim)

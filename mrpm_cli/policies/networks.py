@@ -43,6 +43,15 @@ Tensor = torch.Tensor
 DeviceLike = torch.device | str | None
 
 
+def _active_features(features: ObservationFeatures | None, obs_dim: int
+                     ) -> ObservationFeatures | None:
+    """``features`` checked against ``obs_dim``; None when there are none or they are the
+    identity, so that networks skip them."""
+    if features is not None and features.obs_dim != obs_dim:
+        raise ValueError(f"features expect obs_dim {features.obs_dim}, not {obs_dim}")
+    return None if features is None or features.is_identity else features
+
+
 class StackedMLP(nn.Module):
     """M independent MLPs of one shape, run together: (M, B, in) -> (M, B, out).
 
@@ -101,11 +110,13 @@ class StackedMLP(nn.Module):
     def params_per_model(self) -> int:
         return sum(self.dims[l] * self.dims[l + 1] + self.dims[l + 1] for l in range(self.layers))
 
-    def forward(self, x: Tensor, models: slice | None = None, logits: bool = False) -> Tensor:
+    def forward(self, x: Tensor, models: slice | None = None, logits: bool = False,
+                transformed: bool = False) -> Tensor:
         """(M', B, in) -> (M', B, out), M' the models selected by ``models`` (all if None);
-        ``logits`` skips the output activation."""
+        ``logits`` skips the output activation; ``transformed`` says ``x`` already went
+        through ``in_transform``."""
         sel = models if models is not None else slice(None)
-        h = x if self.in_transform is None else self.in_transform(x)
+        h = x if transformed or self.in_transform is None else self.in_transform(x)
         for l in range(self.layers):
             h = torch.baddbmm(self.bias(l)[sel].unsqueeze(1), h, self.weight(l)[sel])
             if l < self.layers - 1:
@@ -148,13 +159,9 @@ class TeamActors(nn.Module):
                  features: ObservationFeatures | None = None) -> None:
         super().__init__()
         self.n_teams, self.n_def, self.obs_dim = n_teams, n_def, obs_dim
-        if features is not None and features.obs_dim != obs_dim:
-            raise ValueError(f"features expect obs_dim {features.obs_dim}, not {obs_dim}")
-        if features is not None and features.is_identity:
-            features = None
         self.mlp = StackedMLP(n_teams * n_def, obs_dim, width, ACT_DIM, layers, "sigmoid",
                               device=device, dtype=dtype, generator=generator,
-                              in_transform=features)
+                              in_transform=_active_features(features, obs_dim))
 
     @classmethod
     def from_config(cls, n_teams: int, scene: SceneConfig, net: NetConfig,
@@ -162,7 +169,7 @@ class TeamActors(nn.Module):
         """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig`` (layers, actor_width)."""
         return cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
                    device=device, generator=generator,
-                   features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net))
+                   features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net, device))
 
     @property
     def agent_dim(self) -> int:
@@ -194,16 +201,20 @@ class TeamActors(nn.Module):
         a = self.mlp(x)  # (P*n_def, B, 5)
         return a.reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)
 
-    def forward_team(self, obs: Tensor, team: int, logits: bool = False) -> Tensor:
+    def forward_team(self, obs: Tensor, team: int, logits: bool = False,
+                     transformed: bool = False) -> Tensor:
         """One team only: obs (B, n_def, obs_dim) -> actions (B, n_def, 5) (their
-        pre-sigmoid values with ``logits``)."""
+        pre-sigmoid values with ``logits``). ``transformed``: ``obs`` is already
+        ``features(obs)`` (B, n_def, features.out_dim), e.g. computed once per update."""
         n = self.n_def
-        if obs.dim() != 3 or obs.shape[1] != n or obs.shape[2] != self.obs_dim:
-            raise ValueError(f"obs must be (B, n_def={n}, obs_dim={self.obs_dim}), "
-                             f"got {tuple(obs.shape)}")
+        width = self.mlp.dims[0] if transformed else self.obs_dim
+        if obs.dim() != 3 or obs.shape[1] != n or obs.shape[2] != width:
+            raise ValueError(f"obs must be (B, n_def={n}, {width}), got {tuple(obs.shape)}")
         if not 0 <= team < self.n_teams:
             raise IndexError(f"team {team} out of range for {self.n_teams} teams")
-        a = self.mlp(obs.transpose(0, 1), slice(team * n, (team + 1) * n), logits)  # (n_def, B, 5)
+        x = obs.transpose(0, 1)  # (n_def, B, ...)
+        a = self.mlp(x.contiguous() if transformed else x, slice(team * n, (team + 1) * n),
+                     logits, transformed)  # (n_def, B, 5)
         return a.transpose(0, 1)
 
     # ---------------------------------------------------------------- flat vectors (DE)
@@ -272,10 +283,8 @@ class Critics(nn.Module):
         super().__init__()
         self.n_def, self.obs_dim = n_def, obs_dim
         self.in_dim = n_def * (obs_dim + ACT_DIM)
-        if features is not None and features.obs_dim != obs_dim:
-            raise ValueError(f"features expect obs_dim {features.obs_dim}, not {obs_dim}")
         # the observations go through the features once, before the n_def critics share them
-        self.features = None if features is None or features.is_identity else features
+        self.features = _active_features(features, obs_dim)
         feat_dim = obs_dim if self.features is None else self.features.out_dim
         self.mlp = StackedMLP(n_def, n_def * (feat_dim + ACT_DIM), width, 1, layers, "none",
                               device=device, dtype=dtype, generator=generator)
@@ -285,14 +294,16 @@ class Critics(nn.Module):
                     generator: torch.Generator | None = None) -> "Critics":
         return cls(scene.n_def, scene.obs_dim, net.layers, net.critic_width,
                    device=device, generator=generator,
-                   features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net))
+                   features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net, device))
 
-    def forward(self, obs: Tensor, actions: Tensor) -> Tensor:
+    def forward(self, obs: Tensor, actions: Tensor, transformed: bool = False) -> Tensor:
+        """``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, out_dim)."""
         n = self.n_def
-        if obs.dim() != 3 or obs.shape[1:] != (n, self.obs_dim):
-            raise ValueError(f"obs must be (B, {n}, {self.obs_dim}), got {tuple(obs.shape)}")
+        width = self.mlp.dims[0] // n - ACT_DIM if transformed else self.obs_dim
+        if obs.dim() != 3 or obs.shape[1:] != (n, width):
+            raise ValueError(f"obs must be (B, {n}, {width}), got {tuple(obs.shape)}")
         B = obs.shape[0]
-        feats = obs if self.features is None else self.features(obs)
+        feats = obs if transformed or self.features is None else self.features(obs)
         o = feats.reshape(1, B, -1).expand(n, B, feats.shape[1] * feats.shape[2])
         if actions.shape == (B, n, ACT_DIM):
             a = actions.reshape(1, B, n * ACT_DIM).expand(n, B, n * ACT_DIM)
