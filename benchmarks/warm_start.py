@@ -9,11 +9,19 @@ usual (`--method maddpg` of the preset, with `--set` overrides), except that for
 `--freeze` generations the actor's learning rate is 0, so the critic learns first. The test
 of x_PG every 10 generations shows whether the critic's gradient keeps, improves or undoes
 interception. If it undoes it, the reward (through the critic) pays for something else.
+
+Two columns compare directions with pure pursuit, on 4096 buffer rows where defender 0
+runs: the mean cosine between the direction to defender 0's nearest running intruder and
+"actor": x_PG's acceleration command for defender 0 there;
+"critic": the best of 16 full-thrust directions for defender 0 by Q_0 (the other
+defenders' actions as played). 1 is pure pursuit, 0 no preference. "Q spread" is the
+median over rows of max minus min Q_0 over those 16 directions.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 
 import torch
 
@@ -21,6 +29,36 @@ from imitation import greedy_demonstrations, imitate
 from mrpm_cli.config import build_config
 from mrpm_cli.learners.trainer import Trainer
 from mrpm_cli.scene import MRPE
+
+
+def pursuit_cosines(trainer: Trainer, rows: int = 4096) -> tuple[float, float, float]:
+    """(actor cosine, critic cosine, Q spread) as in the module doc."""
+    pg, scene = trainer.pg, trainer.cfg.scene
+    b = pg.buffer.sample(rows, torch.Generator().manual_seed(0))
+    n_agents = scene.n_def + scene.n_int
+    now = b.obs[:, 0].reshape(-1, 2, n_agents, 5)[:, 1, scene.n_def:]  # defender 0's intruders
+    dist2 = torch.where(now[..., 4] > 0.5, now[..., :2].square().sum(-1), math.inf)
+    keep = (b.mask[:, 0] > 0) & dist2.min(1).values.isfinite()
+    rel = now[torch.arange(rows), dist2.argmin(1), :2]
+    pursuit = rel / rel.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    angles = torch.arange(16) * 2 * math.pi / 16
+    feats = pg.features(b.obs)
+    with torch.no_grad():
+        a0 = pg.actor.forward_team(feats, 0, transformed=True)[:, 0]
+    acc = torch.stack([a0[:, 3] - a0[:, 2], a0[:, 0] - a0[:, 1]], 1)[keep]
+    actor_cos = (acc * pursuit[keep]).sum(1) / acc.norm(dim=-1).clamp_min(1e-12)
+    q = []
+    with torch.no_grad():
+        for a in angles.tolist():
+            act = b.actions.clone()  # (up, down, left, right, stop) for direction a
+            act[:, 0] = torch.tensor([max(math.sin(a), 0), max(-math.sin(a), 0),
+                                      max(-math.cos(a), 0), max(math.cos(a), 0), 0.0])
+            q.append(pg.critics(feats, act, transformed=True)[:, 0])
+    q = torch.stack(q, 1)[keep]
+    best = angles[q.argmax(1)]
+    cos = best.cos() * pursuit[keep, 0] + best.sin() * pursuit[keep, 1]
+    return (float(actor_cos.mean()), float(cos.mean()),
+            float((q.max(1).values - q.min(1).values).median()))
 
 
 def main() -> None:
@@ -45,17 +83,20 @@ def main() -> None:
     sr, _, damaged = trainer.test()
     print(f"# {args.case}, --set {' '.join(args.sets) or '(none)'}; imitation MSE {mse:.4f}; "
           f"actor frozen for {args.freeze} generations; {args.threads} thread(s)")
-    print("| generation | actor | test SR | damaged per test episode | critic loss |")
-    print("|---|---|---|---|---|")
-    print(f"| 0 | imitation | {sr:.0%} | {damaged:.2f} | |", flush=True)
+    print("| generation | actor | test SR | damaged per test episode | critic loss | "
+          "actor cosine | critic cosine | Q spread |")
+    print("|---|---|---|---|---|---|---|---|")
+    print(f"| 0 | imitation | {sr:.0%} | {damaged:.2f} | | | | |", flush=True)
     for g in range(args.generations):
         for group in trainer.pg.actor_opt.param_groups:
             group["lr"] = 0.0 if g < args.freeze else lr
         row = trainer.step()
         if trainer.generation % 10 == 0:
             state = "frozen" if g < args.freeze else "training"
+            actor_cos, critic_cos, spread = pursuit_cosines(trainer)
             print(f"| {trainer.generation} | {state} | {row['test_success_rate']:.0%} | "
-                  f"{row['test_damaged']:.2f} | {row['critic_loss']:.3f} |", flush=True)
+                  f"{row['test_damaged']:.2f} | {row['critic_loss']:.3f} | {actor_cos:.2f} | "
+                  f"{critic_cos:.2f} | {spread:.2f} |", flush=True)
 
 
 if __name__ == "__main__":
