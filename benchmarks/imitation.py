@@ -26,19 +26,21 @@ from mrpm_cli.policies.scripted import make_scripted
 from mrpm_cli.scene import MRPE
 from mrpm_cli.scene.rollout import play
 
-INPUTS = {  # row name -> (sort_intruders, polar_inputs); rel_pos_scale comes from the preset
-    "raw": (False, False),
-    "sorted": (True, False),
-    "polar": (False, True),
-    "sorted+polar": (True, True),
+INPUTS = {  # row name -> (sort_intruders, polar_inputs, ego_frame); rel_pos_scale from the preset
+    "raw": (False, False, False),
+    "sorted": (True, False, False),
+    "polar": (False, True, False),
+    "sorted+polar": (True, True, False),
+    "sorted+polar+ego": (True, True, True),
 }
 
 
-def imitate(cfg, sort: bool, polar: bool, states, actions, steps: int, seed: int):
+def imitate(cfg, sort: bool, polar: bool, states, actions, steps: int, seed: int,
+            ego: bool = False):
     """Fit one actor to (states, actions); return it as a team (every slot the same) and
     the final mean-squared error."""
     scene, net = cfg.scene, cfg.net
-    feats = ObservationFeatures(scene.n_def, scene.n_int, net.rel_pos_scale, sort, polar)
+    feats = ObservationFeatures(scene.n_def, scene.n_int, net.rel_pos_scale, sort, polar, ego)
     gen = torch.Generator().manual_seed(seed)
     actor = TeamActors(1, 1, scene.obs_dim, net.layers, net.actor_width, generator=gen,
                        features=feats)
@@ -83,9 +85,9 @@ def main() -> None:
           f"steps, {args.eval_episodes} held-out episodes, {args.threads} thread(s)")
     print("| inputs | final MSE | SR | damaged intruders | surviving defenders | fit s |")
     print("|---|---|---|---|---|---|")
-    for name, (sort, polar) in INPUTS.items():
+    for name, (sort, polar, ego) in INPUTS.items():
         t0 = time.perf_counter()
-        team, mse = imitate(cfg, sort, polar, states, actions, args.steps, seed=0)
+        team, mse = imitate(cfg, sort, polar, states, actions, args.steps, seed=0, ego=ego)
         fit = time.perf_counter() - t0
         r = play(env, team_policy(team, 0), held_out, cfg.reward)
         print(f"| {name} | {mse:.4f} | {r.success.float().mean():.1%} | "

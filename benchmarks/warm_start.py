@@ -42,9 +42,9 @@ def pursuit_cosines(trainer: Trainer, rows: int = 4096) -> tuple[float, float, f
     rel = now[torch.arange(rows), dist2.argmin(1), :2]
     pursuit = rel / rel.norm(dim=-1, keepdim=True).clamp_min(1e-12)
     angles = torch.arange(16) * 2 * math.pi / 16
-    feats = pg.features(b.obs)
+    feats, basis = pg.features(b.obs), pg.features.basis(b.obs)
     with torch.no_grad():
-        a0 = pg.actor.forward_team(feats, 0, transformed=True)[:, 0]
+        a0 = pg.actor.forward_team(feats, 0, transformed=True, basis=basis)[:, 0]
     acc = torch.stack([a0[:, 3] - a0[:, 2], a0[:, 0] - a0[:, 1]], 1)[keep]
     actor_cos = (acc * pursuit[keep]).sum(1) / acc.norm(dim=-1).clamp_min(1e-12)
     q = []
@@ -53,7 +53,7 @@ def pursuit_cosines(trainer: Trainer, rows: int = 4096) -> tuple[float, float, f
             act = b.actions.clone()  # (up, down, left, right, stop) for direction a
             act[:, 0] = torch.tensor([max(math.sin(a), 0), max(-math.sin(a), 0),
                                       max(-math.cos(a), 0), max(math.cos(a), 0), 0.0])
-            q.append(pg.critics(feats, act, transformed=True)[:, 0])
+            q.append(pg.critics(feats, act, transformed=True, basis=basis)[:, 0])
     q = torch.stack(q, 1)[keep]
     best = angles[q.argmax(1)]
     cos = best.cos() * pursuit[keep, 0] + best.sin() * pursuit[keep, 1]
@@ -75,7 +75,8 @@ def main() -> None:
                                                 "train.method=maddpg", "train.test_every=10",
                                                 *args.sets])
     env = MRPE(cfg.scene, "cpu")
-    team, mse = imitate(cfg, True, True, *greedy_demonstrations(cfg, env, 1500), 8000, 0)
+    team, mse = imitate(cfg, True, True, *greedy_demonstrations(cfg, env, 1500), 8000, 0,
+                        ego=cfg.net.ego_frame)
     trainer = Trainer(cfg, torch.device("cpu"))
     trainer.pg.actor.load_flat(team.flat())
     trainer.pg.actor_target.load_flat(team.flat())

@@ -124,6 +124,9 @@ class NetConfig:
     # distance and unit direction appended (policies/features.py). Off is the paper's input.
     sort_intruders: bool = False
     polar_inputs: bool = False
+    # Network inputs and actor outputs in each defender's frame toward its nearest running
+    # intruder (policies/features.py). Off is the paper's world frame.
+    ego_frame: bool = False
 
     def validate(self) -> None:
         _require(self.layers >= 2, "net.layers must be at least 2")

@@ -89,3 +89,78 @@ def test_identity_features_leave_the_networks_plain():
     scene = SceneConfig(n_def=2, n_int=3)
     actors = TeamActors.from_config(1, scene, NetConfig(layers=3, actor_width=8, critic_width=8))
     assert actors.features is None and actors.mlp.dims[0] == 50
+
+
+def _obs_1v2_ego() -> torch.Tensor:
+    """1v2, both halves alike: the defender at (0.6, 0.5) moving (0.1, 0); intruder 1 at
+    relative (0, 0.1), moving (0, -0.2), the nearest; intruder 2 at relative (0.3, 0)."""
+    half = [0.6, 0.5, 0.1, 0.0, 1.0, 0.0, 0.1, 0.0, -0.2, 1.0, 0.3, 0.0, 0.0, 0.0, 1.0]
+    return torch.tensor(half + half)
+
+
+def test_ego_frame_by_hand():
+    # nearest intruder straight up: the ego x axis is world +y, the ego y axis world -x
+    f = ObservationFeatures(1, 2, ego_frame=True)
+    obs = _obs_1v2_ego()
+    assert f.basis(obs).tolist() == [0.0, 1.0]
+    out = f(obs).reshape(2, 3, 5)[1]
+    expected = [[0.0, -0.1, 0.0, -0.1, 1.0],  # own position relative to the centre, velocity
+                [0.1, 0.0, -0.2, 0.0, 1.0],  # the intruder ahead, coming closer
+                [0.0, -0.3, 0.0, 0.0, 1.0]]
+    torch.testing.assert_close(out, torch.tensor(expected))
+    # "full thrust along ego x" is full thrust toward the intruder: world up
+    toward = torch.tensor([0.0, 0.0, 0.0, 1.0, 0.3])
+    world = f.actions_to_world(toward, f.basis(obs))
+    torch.testing.assert_close(world, torch.tensor([1.0, 0.0, 0.0, 0.0, 0.3]))
+    torch.testing.assert_close(f.actions_to_ego(world, f.basis(obs)), toward)
+    # no running intruder: the world frame
+    obs[5:] = 0.0
+    obs[15:20] = obs[:5]
+    assert f.basis(obs).tolist() == [1.0, 0.0]
+
+
+def test_ego_features_do_not_change_when_the_scene_turns():
+    # turning every position about the centre and every velocity by one angle leaves the
+    # ego inputs unchanged and turns the world action by that angle
+    scene = SceneConfig(n_def=2, n_int=3)
+    net = NetConfig(layers=3, actor_width=8, critic_width=8, rel_pos_scale=30.0,
+                    sort_intruders=True, polar_inputs=True, ego_frame=True)
+    f = ObservationFeatures.from_config(2, 3, net)
+    actors = TeamActors.from_config(1, scene, net, generator=torch.Generator().manual_seed(0))
+    blocks = torch.rand(6, 2, 2, 5, 5) - 0.5  # (B, def, half, agent, value)
+    blocks[..., 4] = 1.0
+    blocks[..., 0, :2] += 0.5  # own positions inside the arena
+    c, s = 0.6, 0.8  # a turn by about 53 degrees
+    turn = lambda v: torch.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
+    turned = blocks.clone()
+    turned[..., 2:4] = turn(blocks[..., 2:4])
+    turned[..., 1:, :2] = turn(blocks[..., 1:, :2])
+    turned[..., 0, :2] = turn(blocks[..., 0, :2] - 0.5) + 0.5
+    obs, obs_t = blocks.reshape(6, 2, 50), turned.reshape(6, 2, 50)
+    torch.testing.assert_close(f(obs_t), f(obs), atol=1e-5, rtol=0)
+    with torch.no_grad():
+        a, a_t = actors.forward_team(obs, 0), actors.forward_team(obs_t, 0)
+    cmd = lambda a: torch.stack([a[..., 3] - a[..., 2], a[..., 0] - a[..., 1]], -1)
+    torch.testing.assert_close(cmd(a_t), turn(cmd(a)), atol=1e-5, rtol=0)
+
+
+def test_ego_networks_equal_plain_networks_on_ego_inputs_and_commands():
+    scene = SceneConfig(n_def=2, n_int=3)
+    net = NetConfig(layers=3, actor_width=8, critic_width=8, sort_intruders=True,
+                    polar_inputs=True, ego_frame=True)
+    f = ObservationFeatures.from_config(2, 3, net)
+    actors = TeamActors.from_config(2, scene, net, generator=torch.Generator().manual_seed(0))
+    critics = Critics.from_config(scene, net, generator=torch.Generator().manual_seed(1))
+    plain_a, plain_c = TeamActors(2, 2, f.out_dim, 3, 8), Critics(2, f.out_dim, 3, 8)
+    plain_a.load_flat(actors.flat())
+    plain_c.load_state_dict(critics.state_dict())
+    obs, act = torch.rand(2, 7, 2, 50), torch.rand(7, 2, 5)
+    basis = f.basis(obs)
+    with torch.no_grad():
+        torch.testing.assert_close(actors(obs), f.actions_to_world(plain_a(f(obs)), basis))
+        torch.testing.assert_close(actors.forward_team(f(obs[1]), 1, transformed=True,
+                                                       basis=basis[1]), actors(obs)[1])
+        torch.testing.assert_close(critics(obs[0], act),
+                                   plain_c(f(obs[0]), f.actions_to_ego(act, basis[0])))
+    with pytest.raises(ValueError, match="basis"):
+        critics(f(obs[0]), act, transformed=True)

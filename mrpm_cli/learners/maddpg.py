@@ -49,12 +49,15 @@ class MADDPG:
         b = self.buffer.sample(cfg.batch_size, generator)
         live = b.mask.sum().clamp(min=1.0)
         # actors and critics share one input transform: apply it once per sampled batch
-        obs, next_obs = self.features(b.obs), self.features(b.next_obs)
+        f = self.features
+        obs, next_obs = f(b.obs), f(b.next_obs)
+        basis, next_basis = f.basis(b.obs), f.basis(b.next_obs)  # None without an ego frame
         with torch.no_grad():
-            next_a = self.actor_target.forward_team(next_obs, 0, transformed=True)
+            next_a = self.actor_target.forward_team(next_obs, 0, transformed=True,
+                                                    basis=next_basis)
             y = b.rewards + cfg.gamma * (1 - b.done) * self.critic_target(
-                next_obs, next_a, transformed=True)
-        q = self.critics(obs, b.actions, transformed=True)  # (batch, n_def)
+                next_obs, next_a, transformed=True, basis=next_basis)
+        q = self.critics(obs, b.actions, transformed=True, basis=basis)  # (batch, n_def)
         critic_loss = (b.mask * (q - y) ** 2).sum() / live  # Eq. 10
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
@@ -63,8 +66,9 @@ class MADDPG:
         self.critic_opt.step()
 
         logits = self.actor.forward_team(obs, 0, logits=True, transformed=True)
-        q_pi = self.critics(obs, own_action_inputs(b.actions, torch.sigmoid(logits)),
-                            transformed=True)  # Eq. 9
+        fresh = f.actions_to_world(torch.sigmoid(logits), basis)
+        q_pi = self.critics(obs, own_action_inputs(b.actions, fresh), transformed=True,
+                            basis=basis)  # Eq. 9
         actor_loss = -(b.mask * q_pi).sum() / live
         if cfg.action_reg > 0:  # keeps the sigmoid out of saturation (as MADDPG's own code)
             actor_loss = actor_loss + cfg.action_reg * (b.mask[..., None] * logits ** 2).sum() / live

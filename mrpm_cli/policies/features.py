@@ -9,6 +9,13 @@ only decide what the first dense layer of an actor or critic sees (``net.*`` key
   follows the same order), so that "the nearest intruder" is always the same inputs.
 - ``polar_inputs``: for every other agent in both halves, its distance and unit direction
   (3 values, computed from the scaled relative position) are appended.
+- ``ego_frame``: every 2D vector of the observation (the own position taken relative to
+  the region's centre) is first turned into the frame whose x axis points from the
+  defender to its nearest running intruder in the current half (``basis``; the world
+  frame when none runs). The actor's five outputs are then a command in that frame:
+  ``actions_to_world`` turns them back into the scene's world-frame action, and critics
+  see each defender's played action in its own frame (``actions_to_ego``). Pure pursuit
+  is then one constant output, whatever the bearing of the intruder.
 
 Layout of the observation (SPEC §1): two halves [p^{t-1}, p^t], each N = n_def + n_int
 blocks of 5 values; block 0 is the defender itself [x, y, vx, vy, Run], blocks 1..N-1
@@ -34,7 +41,7 @@ class ObservationFeatures(nn.Module):
 
     def __init__(self, n_def: int, n_int: int, rel_pos_scale: float = 1.0,
                  sort_intruders: bool = False, polar_inputs: bool = False,
-                 device: torch.device | str | None = None) -> None:
+                 ego_frame: bool = False, device: torch.device | str | None = None) -> None:
         super().__init__()
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
         self.obs_dim = 2 * self.n_agents * BLOCK
@@ -43,6 +50,7 @@ class ObservationFeatures(nn.Module):
         scale[1:, :2] = self.rel_pos_scale
         self.register_buffer("scale", scale, persistent=False)
         self.sort_intruders, self.polar_inputs = bool(sort_intruders), bool(polar_inputs)
+        self.ego_frame = bool(ego_frame)
         others = 2 * (self.n_agents - 1)
         self.out_dim = self.obs_dim + (others * POLAR if self.polar_inputs else 0)
 
@@ -50,17 +58,50 @@ class ObservationFeatures(nn.Module):
     def from_config(cls, n_def: int, n_int: int, net: NetConfig,
                     device: torch.device | str | None = None) -> "ObservationFeatures":
         return cls(n_def, n_int, net.rel_pos_scale, net.sort_intruders, net.polar_inputs,
-                   device)
+                   net.ego_frame, device)
 
     @property
     def is_identity(self) -> bool:
-        return self.rel_pos_scale == 1.0 and not self.sort_intruders and not self.polar_inputs
+        return (self.rel_pos_scale == 1.0 and not self.sort_intruders and not self.polar_inputs
+                and not self.ego_frame)
+
+    def basis(self, obs: Tensor) -> Tensor | None:
+        """(..., obs_dim) -> (..., 2): the unit vector from the defender to its nearest
+        running intruder in the current half, (1, 0) when none runs; None without
+        ``ego_frame``. Constant for gradients."""
+        if not self.ego_frame:
+            return None
+        now = obs.detach().reshape(*obs.shape[:-1], 2, self.n_agents, BLOCK)[..., 1, self.n_def:, :]
+        dist2 = now[..., :2].square().sum(-1)
+        key = torch.where(now[..., 4] > 0.5, dist2, torch.full_like(dist2, float("inf")))
+        nearest = key.argmin(-1, keepdim=True)  # (..., 1)
+        rel = torch.gather(now[..., :2], -2, nearest.unsqueeze(-1).expand(*nearest.shape, 2))
+        rel = rel.squeeze(-2)
+        norm = rel.norm(dim=-1, keepdim=True)
+        found = key.gather(-1, nearest).isfinite() & (norm > 0)
+        return torch.where(found, rel / norm.clamp_min(1e-12), torch.tensor([1.0, 0.0],
+                           dtype=obs.dtype, device=obs.device).expand_as(rel))
+
+    def actions_to_world(self, actions: Tensor, basis: Tensor | None) -> Tensor:
+        """Ego-frame actions (..., 5) -> the scene's world-frame actions (identity without
+        ``ego_frame``); ``basis`` (..., 2) broadcasts against ``actions[..., 0]``."""
+        if basis is None:
+            return actions
+        return _from_command(_rotate(_command(actions), basis, +1), actions[..., 4])
+
+    def actions_to_ego(self, actions: Tensor, basis: Tensor | None) -> Tensor:
+        """World-frame actions (..., 5) -> the same command in the ego frame."""
+        if basis is None:
+            return actions
+        return _from_command(_rotate(_command(actions), basis, -1), actions[..., 4])
 
     def forward(self, obs: Tensor) -> Tensor:
         if self.is_identity:
             return obs
         lead = obs.shape[:-1]
         o = obs.reshape(*lead, 2, self.n_agents, BLOCK)
+        if self.ego_frame:
+            o = self._in_ego_frame(o, self.basis(obs))
         if self.rel_pos_scale != 1.0:
             o = o * self.scale
         if self.sort_intruders and self.n_int > 1:
@@ -74,6 +115,14 @@ class ObservationFeatures(nn.Module):
         polar = torch.cat([dist, unit], dim=-1).reshape(*lead, -1)
         return torch.cat([x, polar], dim=-1)
 
+    def _in_ego_frame(self, o: Tensor, basis: Tensor) -> Tensor:
+        """Blocks (..., 2, N, 5) with positions and velocities in the ego frame; the own
+        position is taken relative to the centre (0.5, 0.5) of the normalised arena first."""
+        pos = o[..., :2] - torch.tensor([0.5, 0.5], dtype=o.dtype, device=o.device) * (
+            torch.arange(self.n_agents, device=o.device) == 0).to(o.dtype)[:, None]
+        b = basis[..., None, None, :]
+        return torch.cat([_rotate(pos, b, -1), _rotate(o[..., 2:4], b, -1), o[..., 4:]], -1)
+
     def _sorted(self, o: Tensor) -> Tensor:
         """Intruder blocks of both halves ordered by the current half's distance,
         running intruders first (ties keep the slot order)."""
@@ -85,3 +134,24 @@ class ObservationFeatures(nn.Module):
         order = key.argsort(dim=-1, stable=True)  # (..., n_int); done blocks are all zero
         idx = order.unsqueeze(-2).unsqueeze(-1).expand(ints.shape)
         return torch.cat([o[..., :nd, :], torch.gather(ints, -2, idx)], dim=-2)
+
+
+def _rotate(v: Tensor, u: Tensor, direction: int) -> Tensor:
+    """v (..., 2) from the frame whose x axis is the unit vector u to the world frame (+1),
+    or from the world frame to that frame (-1)."""
+    c, s = u[..., 0], u[..., 1] * direction
+    return torch.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
+
+
+def _command(actions: Tensor) -> Tensor:
+    """The acceleration command (right - left, up - down) of actions (..., 5), clipped to
+    norm 1 as the scene clips a_max times it to a_max."""
+    v = torch.stack([actions[..., 3] - actions[..., 2], actions[..., 0] - actions[..., 1]], -1)
+    norm = v.norm(dim=-1, keepdim=True)
+    return v / torch.where(norm > 1, norm, torch.ones_like(norm))
+
+
+def _from_command(v: Tensor, stop: Tensor) -> Tensor:
+    """A command (..., 2) of norm <= 1 -> actions (..., 5) in [0, 1] (stop kept)."""
+    return torch.stack([v[..., 1].clamp(min=0), (-v[..., 1]).clamp(min=0),
+                        (-v[..., 0]).clamp(min=0), v[..., 0].clamp(min=0), stop], -1)

@@ -198,14 +198,22 @@ class TeamActors(nn.Module):
                              f"got {tuple(obs.shape)}")
         B = obs.shape[1]
         x = obs.permute(0, 2, 1, 3).reshape(P * n, B, self.obs_dim)  # (P*n_def, B, obs_dim)
-        a = self.mlp(x)  # (P*n_def, B, 5)
-        return a.reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)
+        a = self.mlp(x).reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)  # (P, B, n_def, 5)
+        return self._to_world(a, obs)
+
+    def _to_world(self, actions: Tensor, obs: Tensor) -> Tensor:
+        """The actors' outputs as world-frame actions (they are ego-frame commands with
+        ``features.ego_frame``); ``obs`` raw."""
+        f = self.features
+        return actions if f is None else f.actions_to_world(actions, f.basis(obs))
 
     def forward_team(self, obs: Tensor, team: int, logits: bool = False,
-                     transformed: bool = False) -> Tensor:
-        """One team only: obs (B, n_def, obs_dim) -> actions (B, n_def, 5) (their
-        pre-sigmoid values with ``logits``). ``transformed``: ``obs`` is already
-        ``features(obs)`` (B, n_def, features.out_dim), e.g. computed once per update."""
+                     transformed: bool = False, basis: Tensor | None = None) -> Tensor:
+        """One team only: obs (B, n_def, obs_dim) -> world-frame actions (B, n_def, 5)
+        (with ``logits``: the pre-sigmoid outputs, in the actor's own frame).
+        ``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, features.out_dim),
+        e.g. computed once per update; with an ego frame ``basis`` = ``features.basis`` of
+        the raw observation must come with it."""
         n = self.n_def
         width = self.mlp.dims[0] if transformed else self.obs_dim
         if obs.dim() != 3 or obs.shape[1] != n or obs.shape[2] != width:
@@ -214,8 +222,13 @@ class TeamActors(nn.Module):
             raise IndexError(f"team {team} out of range for {self.n_teams} teams")
         x = obs.transpose(0, 1)  # (n_def, B, ...)
         a = self.mlp(x.contiguous() if transformed else x, slice(team * n, (team + 1) * n),
-                     logits, transformed)  # (n_def, B, 5)
-        return a.transpose(0, 1)
+                     logits, transformed).transpose(0, 1)  # (B, n_def, 5)
+        if logits or self.features is None or not self.features.ego_frame:
+            return a
+        if transformed and basis is None:
+            raise ValueError("an ego-frame actor on transformed inputs needs their basis")
+        return self.features.actions_to_world(a, self.features.basis(obs) if not transformed
+                                              else basis)
 
     # ---------------------------------------------------------------- flat vectors (DE)
     def flat(self) -> Tensor:
@@ -296,13 +309,24 @@ class Critics(nn.Module):
                    device=device, generator=generator,
                    features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net, device))
 
-    def forward(self, obs: Tensor, actions: Tensor, transformed: bool = False) -> Tensor:
-        """``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, out_dim)."""
+    def forward(self, obs: Tensor, actions: Tensor, transformed: bool = False,
+                basis: Tensor | None = None) -> Tensor:
+        """``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, out_dim); with an
+        ego frame ``basis`` = ``features.basis`` of the raw observation comes with it.
+        ``actions`` are world-frame; with an ego frame each defender's is turned into its
+        own frame."""
         n = self.n_def
         width = self.mlp.dims[0] // n - ACT_DIM if transformed else self.obs_dim
         if obs.dim() != 3 or obs.shape[1:] != (n, width):
             raise ValueError(f"obs must be (B, {n}, {width}), got {tuple(obs.shape)}")
         B = obs.shape[0]
+        if self.features is not None and self.features.ego_frame:
+            if basis is None:
+                if transformed:
+                    raise ValueError("ego-frame critics on transformed inputs need their basis")
+                basis = self.features.basis(obs)
+            actions = self.features.actions_to_ego(actions, basis if actions.dim() == 3
+                                                   else basis.unsqueeze(0))
         feats = obs if transformed or self.features is None else self.features(obs)
         o = feats.reshape(1, B, -1).expand(n, B, feats.shape[1] * feats.shape[2])
         if actions.shape == (B, n, ACT_DIM):
