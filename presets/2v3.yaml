@@ -42,6 +42,8 @@ net:
                         # b_c/30 (the observation is unchanged); 1v1 learned 3-5x faster (docs/learners.md)
   sort_intruders: true  # not in the paper: intruder inputs nearest first, and each agent's distance
   polar_inputs: true    # and direction appended; without them an actor cannot even imitate greedy
+  ego_frame: true       # not in the paper: inputs and actor commands in each defender's frame toward
+                        # its nearest intruder; MADDPG then keeps an aim (docs/learners.md, The ego frame)
 maddpg:
   gamma: 0.95
   lr_actor: 0.001       # the paper: 0.02
@@ -58,7 +60,7 @@ de:
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 500      # the paper: 3.5 million; about 50 minutes here (10.4 per minute, benchmarks/train.py)
+  generations: 300      # the paper: 3.5 million; about 30-40 minutes here (docs/learners.md)
   episodes_per_team: 1
   seed: 0
 eval:
