@@ -60,7 +60,7 @@ de:
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 200      # the paper: 3.5 million; about 30-40 minutes here (docs/learners.md)
+  generations: 200      # the paper: 3.5 million; about 40 minutes here (5.0 per minute, benchmarks/train.py)
   episodes_per_team: 1
   seed: 0
 eval:
