@@ -50,8 +50,8 @@ class MADDPG:
         live = b.mask.sum().clamp(min=1.0)
         # actors and critics share one input transform: apply it once per sampled batch
         f = self.features
-        obs, next_obs = f(b.obs), f(b.next_obs)
         basis, next_basis = f.basis(b.obs), f.basis(b.next_obs)  # None without an ego frame
+        obs, next_obs = f(b.obs, basis), f(b.next_obs, next_basis)
         with torch.no_grad():
             next_a = self.actor_target.forward_team(next_obs, 0, transformed=True,
                                                     basis=next_basis)

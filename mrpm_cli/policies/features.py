@@ -95,13 +95,14 @@ class ObservationFeatures(nn.Module):
             return actions
         return _from_command(_rotate(_command(actions), basis, -1), actions[..., 4])
 
-    def forward(self, obs: Tensor) -> Tensor:
+    def forward(self, obs: Tensor, basis: Tensor | None = None) -> Tensor:
+        """``basis``: ``self.basis(obs)`` when the caller has it already."""
         if self.is_identity:
             return obs
         lead = obs.shape[:-1]
         o = obs.reshape(*lead, 2, self.n_agents, BLOCK)
         if self.ego_frame:
-            o = self._in_ego_frame(o, self.basis(obs))
+            o = self._in_ego_frame(o, self.basis(obs) if basis is None else basis)
         if self.rel_pos_scale != 1.0:
             o = o * self.scale
         if self.sort_intruders and self.n_int > 1:

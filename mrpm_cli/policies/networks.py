@@ -196,16 +196,12 @@ class TeamActors(nn.Module):
         if obs.dim() != 4 or obs.shape[0] != P or obs.shape[2] != n or obs.shape[3] != self.obs_dim:
             raise ValueError(f"obs must be (P={P}, B, n_def={n}, obs_dim={self.obs_dim}), "
                              f"got {tuple(obs.shape)}")
-        B = obs.shape[1]
-        x = obs.permute(0, 2, 1, 3).reshape(P * n, B, self.obs_dim)  # (P*n_def, B, obs_dim)
-        a = self.mlp(x).reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)  # (P, B, n_def, 5)
-        return self._to_world(a, obs)
-
-    def _to_world(self, actions: Tensor, obs: Tensor) -> Tensor:
-        """The actors' outputs as world-frame actions (they are ego-frame commands with
-        ``features.ego_frame``); ``obs`` raw."""
-        f = self.features
-        return actions if f is None else f.actions_to_world(actions, f.basis(obs))
+        B, f = obs.shape[1], self.features
+        basis = None if f is None else f.basis(obs)  # once, for the inputs and the outputs
+        x = obs if f is None else f(obs, basis)
+        x = x.permute(0, 2, 1, 3).reshape(P * n, B, x.shape[-1])  # (P*n_def, B, in)
+        a = self.mlp(x, transformed=True).reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)
+        return a if f is None else f.actions_to_world(a, basis)  # (P, B, n_def, 5)
 
     def forward_team(self, obs: Tensor, team: int, logits: bool = False,
                      transformed: bool = False, basis: Tensor | None = None) -> Tensor:
@@ -214,21 +210,21 @@ class TeamActors(nn.Module):
         ``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, features.out_dim),
         e.g. computed once per update; with an ego frame ``basis`` = ``features.basis`` of
         the raw observation must come with it."""
-        n = self.n_def
+        n, f = self.n_def, self.features
         width = self.mlp.dims[0] if transformed else self.obs_dim
         if obs.dim() != 3 or obs.shape[1] != n or obs.shape[2] != width:
             raise ValueError(f"obs must be (B, n_def={n}, {width}), got {tuple(obs.shape)}")
         if not 0 <= team < self.n_teams:
             raise IndexError(f"team {team} out of range for {self.n_teams} teams")
-        x = obs.transpose(0, 1)  # (n_def, B, ...)
-        a = self.mlp(x.contiguous() if transformed else x, slice(team * n, (team + 1) * n),
-                     logits, transformed).transpose(0, 1)  # (B, n_def, 5)
-        if logits or self.features is None or not self.features.ego_frame:
-            return a
-        if transformed and basis is None:
+        if not transformed and f is not None:
+            basis = f.basis(obs)  # once, for the inputs and the outputs
+            obs = f(obs, basis)
+        elif transformed and f is not None and f.ego_frame and basis is None and not logits:
             raise ValueError("an ego-frame actor on transformed inputs needs their basis")
-        return self.features.actions_to_world(a, self.features.basis(obs) if not transformed
-                                              else basis)
+        x = obs.transpose(0, 1).contiguous()  # (n_def, B, in)
+        a = self.mlp(x, slice(team * n, (team + 1) * n), logits,
+                     transformed=True).transpose(0, 1)  # (B, n_def, 5)
+        return a if logits or f is None else f.actions_to_world(a, basis)
 
     # ---------------------------------------------------------------- flat vectors (DE)
     def flat(self) -> Tensor:
@@ -320,15 +316,16 @@ class Critics(nn.Module):
         if obs.dim() != 3 or obs.shape[1:] != (n, width):
             raise ValueError(f"obs must be (B, {n}, {width}), got {tuple(obs.shape)}")
         B = obs.shape[0]
-        if self.features is not None and self.features.ego_frame:
-            if basis is None:
-                if transformed:
-                    raise ValueError("ego-frame critics on transformed inputs need their basis")
-                basis = self.features.basis(obs)
-            actions = self.features.actions_to_ego(actions, basis if actions.dim() == 3
-                                                   else basis.unsqueeze(0))
-        feats = obs if transformed or self.features is None else self.features(obs)
-        o = feats.reshape(1, B, -1).expand(n, B, feats.shape[1] * feats.shape[2])
+        f = self.features
+        if not transformed and f is not None:
+            basis = f.basis(obs)  # once, for the observations and the actions
+            obs = f(obs, basis)
+        elif f is not None and f.ego_frame and basis is None:
+            raise ValueError("ego-frame critics on transformed inputs need their basis")
+        if basis is not None:
+            actions = f.actions_to_ego(actions, basis if actions.dim() == 3
+                                       else basis.unsqueeze(0))
+        o = obs.reshape(1, B, -1).expand(n, B, obs.shape[1] * obs.shape[2])
         if actions.shape == (B, n, ACT_DIM):
             a = actions.reshape(1, B, n * ACT_DIM).expand(n, B, n * ACT_DIM)
         elif actions.shape == (n, B, n, ACT_DIM):
