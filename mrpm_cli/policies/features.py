@@ -28,6 +28,7 @@ import torch
 from torch import nn
 
 from ..config import NetConfig
+from .scripted import accel_to_action
 
 Tensor = torch.Tensor
 
@@ -72,8 +73,7 @@ class ObservationFeatures(nn.Module):
         if not self.ego_frame:
             return None
         now = obs.detach().reshape(*obs.shape[:-1], 2, self.n_agents, BLOCK)[..., 1, self.n_def:, :]
-        dist2 = now[..., :2].square().sum(-1)
-        key = torch.where(now[..., 4] > 0.5, dist2, torch.full_like(dist2, float("inf")))
+        key = _intruder_key(now)
         nearest = key.argmin(-1, keepdim=True)  # (..., 1)
         rel = torch.gather(now[..., :2], -2, nearest.unsqueeze(-1).expand(*nearest.shape, 2))
         rel = rel.squeeze(-2)
@@ -129,12 +129,16 @@ class ObservationFeatures(nn.Module):
         running intruders first (ties keep the slot order)."""
         nd = self.n_def
         ints = o[..., nd:, :]  # (..., 2, n_int, 5)
-        now = ints[..., 1, :, :]  # (..., n_int, 5)
-        dist2 = now[..., :2].square().sum(-1)
-        key = torch.where(now[..., 4] > 0.5, dist2, torch.full_like(dist2, float("inf")))
-        order = key.argsort(dim=-1, stable=True)  # (..., n_int); done blocks are all zero
+        order = _intruder_key(ints[..., 1, :, :]).argsort(dim=-1, stable=True)  # (..., n_int); done blocks are all zero
         idx = order.unsqueeze(-2).unsqueeze(-1).expand(ints.shape)
         return torch.cat([o[..., :nd, :], torch.gather(ints, -2, idx)], dim=-2)
+
+
+def _intruder_key(now: Tensor) -> Tensor:
+    """Intruder blocks of one half (..., n_int, 5) -> squared distance (..., n_int), inf for
+    done intruders: the order of ``sort_intruders`` and the nearest of ``basis``."""
+    dist2 = now[..., :2].square().sum(-1)
+    return torch.where(now[..., 4] > 0.5, dist2, torch.full_like(dist2, float("inf")))
 
 
 def _rotate(v: Tensor, u: Tensor, direction: int) -> Tensor:
@@ -153,6 +157,5 @@ def _command(actions: Tensor) -> Tensor:
 
 
 def _from_command(v: Tensor, stop: Tensor) -> Tensor:
-    """A command (..., 2) of norm <= 1 -> actions (..., 5) in [0, 1] (stop kept)."""
-    return torch.stack([v[..., 1].clamp(min=0), (-v[..., 1]).clamp(min=0),
-                        (-v[..., 0]).clamp(min=0), v[..., 0].clamp(min=0), stop], -1)
+    """A command (..., 2) of norm <= 1 -> actions (..., 5) in [0, 1], the actor's stop kept."""
+    return torch.cat([accel_to_action(v, 1.0)[..., :4], stop.unsqueeze(-1)], -1)
