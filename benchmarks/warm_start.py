@@ -28,6 +28,7 @@ import torch
 from imitation import greedy_demonstrations, imitate
 from mrpm_cli.config import build_config
 from mrpm_cli.learners.trainer import Trainer
+from mrpm_cli.policies.features import ObservationFeatures
 from mrpm_cli.scene import MRPE
 
 
@@ -35,12 +36,10 @@ def pursuit_cosines(trainer: Trainer, rows: int = 4096) -> tuple[float, float, f
     """(actor cosine, critic cosine, Q spread) as in the module doc."""
     pg, scene = trainer.pg, trainer.cfg.scene
     b = pg.buffer.sample(rows, torch.Generator().manual_seed(0))
-    n_agents = scene.n_def + scene.n_int
-    now = b.obs[:, 0].reshape(-1, 2, n_agents, 5)[:, 1, scene.n_def:]  # defender 0's intruders
-    dist2 = torch.where(now[..., 4] > 0.5, now[..., :2].square().sum(-1), math.inf)
-    keep = (b.mask[:, 0] > 0) & dist2.min(1).values.isfinite()
-    rel = now[torch.arange(rows), dist2.argmin(1), :2]
-    pursuit = rel / rel.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    now = b.obs[:, 0].reshape(rows, 2, -1, 5)[:, 1, scene.n_def:]  # defender 0's intruders
+    keep = (b.mask[:, 0] > 0) & (now[..., 4] > 0.5).any(1)
+    # the unit vector to defender 0's nearest running intruder: the ego frame's basis
+    pursuit = ObservationFeatures(scene.n_def, scene.n_int, ego_frame=True).basis(b.obs[:, 0])
     angles = torch.arange(16) * 2 * math.pi / 16
     feats, basis = pg.features(b.obs), pg.features.basis(b.obs)
     with torch.no_grad():

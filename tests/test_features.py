@@ -70,7 +70,7 @@ def test_sorted_actor_ignores_the_order_of_intruder_slots():
 def test_networks_with_features_equal_plain_networks_on_transformed_inputs(options):
     scene = SceneConfig(n_def=2, n_int=3)
     net = NetConfig(layers=3, actor_width=8, critic_width=8, **options)
-    feats = ObservationFeatures.from_config(2, 3, net)
+    feats = ObservationFeatures.from_config(scene, net)
     actors = TeamActors.from_config(3, scene, net, generator=torch.Generator().manual_seed(0))
     critics = Critics.from_config(scene, net, generator=torch.Generator().manual_seed(1))
     plain_a = TeamActors(3, 2, feats.out_dim, 3, 8)
@@ -113,6 +113,10 @@ def test_ego_frame_by_hand():
     world = f.actions_to_world(toward, f.basis(obs))
     torch.testing.assert_close(world, torch.tensor([1.0, 0.0, 0.0, 0.0, 0.3]))
     torch.testing.assert_close(f.actions_to_ego(world, f.basis(obs)), toward)
+    # the own position is taken from the region's centre, wherever the preset puts it
+    off = ObservationFeatures.from_config(SceneConfig(n_def=1, n_int=2, center=(60.0, 100.0)),
+                                          NetConfig(ego_frame=True))
+    torch.testing.assert_close(off(obs).reshape(2, 3, 5)[1, 0, :2], torch.tensor([0.0, -0.3]))
     # no running intruder: the world frame
     obs[5:] = 0.0
     obs[15:20] = obs[:5]
@@ -125,7 +129,7 @@ def test_ego_features_do_not_change_when_the_scene_turns():
     scene = SceneConfig(n_def=2, n_int=3)
     net = NetConfig(layers=3, actor_width=8, critic_width=8, rel_pos_scale=30.0,
                     sort_intruders=True, polar_inputs=True, ego_frame=True)
-    f = ObservationFeatures.from_config(2, 3, net)
+    f = ObservationFeatures.from_config(scene, net)
     actors = TeamActors.from_config(1, scene, net, generator=torch.Generator().manual_seed(0))
     blocks = torch.rand(6, 2, 2, 5, 5) - 0.5  # (B, def, half, agent, value)
     blocks[..., 4] = 1.0
@@ -148,7 +152,7 @@ def test_ego_networks_equal_plain_networks_on_ego_inputs_and_commands():
     scene = SceneConfig(n_def=2, n_int=3)
     net = NetConfig(layers=3, actor_width=8, critic_width=8, sort_intruders=True,
                     polar_inputs=True, ego_frame=True)
-    f = ObservationFeatures.from_config(2, 3, net)
+    f = ObservationFeatures.from_config(scene, net)
     actors = TeamActors.from_config(2, scene, net, generator=torch.Generator().manual_seed(0))
     critics = Critics.from_config(scene, net, generator=torch.Generator().manual_seed(1))
     plain_a, plain_c = TeamActors(2, 2, f.out_dim, 3, 8), Critics(2, f.out_dim, 3, 8)

@@ -29,7 +29,7 @@ class MADDPG:
         self.cfg = cfg
         self.actor = TeamActors.from_config(1, scene, net, device, generator)
         self.critics = Critics.from_config(scene, net, device, generator)
-        self.features = ObservationFeatures.from_config(scene.n_def, scene.n_int, net, device)
+        self.features = ObservationFeatures.from_config(scene, net, device)
         self.actor_target = make_target(self.actor)
         self.critic_target = make_target(self.critics)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ..config import NetConfig
+from ..config import NetConfig, SceneConfig
 from .scripted import accel_to_action
 
 Tensor = torch.Tensor
@@ -42,7 +42,8 @@ class ObservationFeatures(nn.Module):
 
     def __init__(self, n_def: int, n_int: int, rel_pos_scale: float = 1.0,
                  sort_intruders: bool = False, polar_inputs: bool = False,
-                 ego_frame: bool = False, device: torch.device | str | None = None) -> None:
+                 ego_frame: bool = False, center: tuple[float, float] = (0.5, 0.5),
+                 device: torch.device | str | None = None) -> None:
         super().__init__()
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
         self.obs_dim = 2 * self.n_agents * BLOCK
@@ -52,14 +53,19 @@ class ObservationFeatures(nn.Module):
         self.register_buffer("scale", scale, persistent=False)
         self.sort_intruders, self.polar_inputs = bool(sort_intruders), bool(polar_inputs)
         self.ego_frame = bool(ego_frame)
+        # the ego frame's own position is taken from the region's centre (normalised, rho_c / b_c)
+        origin = torch.zeros(self.n_agents, 2, device=device)
+        origin[0] = torch.tensor([float(c) for c in center], device=device)
+        self.register_buffer("origin", origin, persistent=False)
         others = 2 * (self.n_agents - 1)
         self.out_dim = self.obs_dim + (others * POLAR if self.polar_inputs else 0)
 
     @classmethod
-    def from_config(cls, n_def: int, n_int: int, net: NetConfig,
+    def from_config(cls, scene: SceneConfig, net: NetConfig,
                     device: torch.device | str | None = None) -> "ObservationFeatures":
-        return cls(n_def, n_int, net.rel_pos_scale, net.sort_intruders, net.polar_inputs,
-                   net.ego_frame, device)
+        center = tuple(c / scene.arena for c in scene.center)
+        return cls(scene.n_def, scene.n_int, net.rel_pos_scale, net.sort_intruders,
+                   net.polar_inputs, net.ego_frame, center, device)
 
     @property
     def is_identity(self) -> bool:
@@ -118,9 +124,8 @@ class ObservationFeatures(nn.Module):
 
     def _in_ego_frame(self, o: Tensor, basis: Tensor) -> Tensor:
         """Blocks (..., 2, N, 5) with positions and velocities in the ego frame; the own
-        position is taken relative to the centre (0.5, 0.5) of the normalised arena first."""
-        pos = o[..., :2] - torch.tensor([0.5, 0.5], dtype=o.dtype, device=o.device) * (
-            torch.arange(self.n_agents, device=o.device) == 0).to(o.dtype)[:, None]
+        position is taken relative to the region's centre first (``origin``)."""
+        pos = o[..., :2] - self.origin.to(o.dtype)
         b = basis[..., None, None, :]
         return torch.cat([_rotate(pos, b, -1), _rotate(o[..., 2:4], b, -1), o[..., 4:]], -1)
 

@@ -169,7 +169,7 @@ class TeamActors(nn.Module):
         """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig`` (layers, actor_width)."""
         return cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
                    device=device, generator=generator,
-                   features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net, device))
+                   features=ObservationFeatures.from_config(scene, net, device))
 
     @property
     def agent_dim(self) -> int:
@@ -303,7 +303,7 @@ class Critics(nn.Module):
                     generator: torch.Generator | None = None) -> "Critics":
         return cls(scene.n_def, scene.obs_dim, net.layers, net.critic_width,
                    device=device, generator=generator,
-                   features=ObservationFeatures.from_config(scene.n_def, scene.n_int, net, device))
+                   features=ObservationFeatures.from_config(scene, net, device))
 
     def forward(self, obs: Tensor, actions: Tensor, transformed: bool = False,
                 basis: Tensor | None = None) -> Tensor:
