@@ -150,6 +150,7 @@ class MADDPGConfig:
     updates_per_generation: int = 50  # gradient steps of x_PG per generation
     episodes_per_generation: int = 1  # exploration episodes x_PG plays per generation
     warmup: int = 1000  # transitions in the buffer before the first update
+    n_step: int = 1  # steps summed per TD target (1: the paper's one-step target; learners/returns.py)
 
     def validate(self) -> None:
         _require(0 <= self.gamma <= 1, "maddpg.gamma must be in [0, 1]")
@@ -162,6 +163,7 @@ class MADDPGConfig:
                  "maddpg.grad_clip and maddpg.action_reg must not be negative")
         _require(self.updates_per_generation >= 0 and self.episodes_per_generation >= 1
                  and self.warmup >= 0, "maddpg update and episode counts must be positive")
+        _require(self.n_step >= 1, "maddpg.n_step must be at least 1")
 
 
 @dataclass(frozen=True)

@@ -78,8 +78,14 @@ def test_state_dict_round_trip():
     other = ReplayBuffer(10, N_DEF, OBS)
     other.load_state_dict(state)
     assert (len(other), other.ptr, other.added) == (10, buf.ptr, 13)
-    for name in ("obs", "actions", "rewards", "next_obs", "done", "mask"):
+    for name in ("obs", "actions", "rewards", "next_obs", "done", "mask", "horizon"):
         assert torch.equal(getattr(other, name), getattr(buf, name))
+    assert (other.horizon == 1).all()  # add() without a horizon: one-step rows
+    # a checkpoint from before n-step returns (no horizon) loads as one-step rows
+    old = {k: v for k, v in state.items() if k != "horizon"}
+    older = ReplayBuffer(10, N_DEF, OBS)
+    older.load_state_dict(old)
+    assert torch.equal(older.rewards, buf.rewards) and (older.horizon == 1).all()
     # a partly filled buffer, and continuing to add after loading
     part = ReplayBuffer(10, N_DEF, OBS)
     part.add(**_transitions(0, 4))

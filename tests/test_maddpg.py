@@ -66,3 +66,17 @@ def test_trainer_stores_every_live_step_with_its_final_reward():
     # a time-limit cut is not a termination: no row ends unless a defender died or all
     # intruders were done
     assert int(buf.done[: len(buf)].sum()) == int(res.record.terminal[live].sum())
+
+
+def test_n_step_rows_bootstrap_with_gamma_to_the_m():
+    m = _filled(0.0)
+    m.buffer.horizon[: len(m.buffer)] = 3.0
+    batch = m.buffer.sample(CFG.maddpg.batch_size, torch.Generator().manual_seed(5))
+    with torch.no_grad():
+        next_a = m.actor_target.forward_team(batch.next_obs, 0)
+        y = batch.rewards + CFG.maddpg.gamma ** 3 * (1 - batch.done) * m.critic_target(
+            batch.next_obs, next_a)
+        q = m.critics(batch.obs, batch.actions)
+        want = (batch.mask * (q - y) ** 2).sum() / batch.mask.sum()
+    got = m.update(torch.Generator().manual_seed(5))["critic_loss"]
+    assert abs(got - float(want)) < 1e-5 * max(1.0, float(want))

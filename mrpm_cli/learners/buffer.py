@@ -13,6 +13,9 @@ joint observation and action of one step):
                                    time-limit cut, so the TD target still bootstraps there
     mask      (N, n_def)           1 for a defender running at t, 0 for a dead one; its
                                    actor and critic losses are masked out
+    horizon   (N,)                 the steps m from obs to next_obs (1, or up to
+                                   ``maddpg.n_step`` for n-step returns; ``returns.py``):
+                                   the TD target bootstraps with gamma^m
 
 Steps after an episode ended are not transitions: the caller leaves them out. Memory is
 4 bytes per value: about N * n_def * (2 obs_dim + 8) * 4 bytes.
@@ -27,7 +30,7 @@ import torch
 __all__ = ["Batch", "ReplayBuffer"]
 
 Tensor = torch.Tensor
-_FIELDS = ("obs", "actions", "rewards", "next_obs", "done", "mask")
+_FIELDS = ("obs", "actions", "rewards", "next_obs", "done", "mask", "horizon")
 
 
 class Batch(NamedTuple):
@@ -40,6 +43,7 @@ class Batch(NamedTuple):
     next_obs: Tensor
     done: Tensor
     mask: Tensor
+    horizon: Tensor
 
 
 class ReplayBuffer:
@@ -63,17 +67,20 @@ class ReplayBuffer:
     def _shapes(self) -> dict[str, tuple[int, ...]]:
         n = self.n_def
         return {"obs": (n, self.obs_dim), "actions": (n, self.act_dim), "rewards": (n,),
-                "next_obs": (n, self.obs_dim), "done": (n,), "mask": (n,)}
+                "next_obs": (n, self.obs_dim), "done": (n,), "mask": (n,), "horizon": ()}
 
     def __len__(self) -> int:
         return self.size
 
     def add(self, obs: Tensor, actions: Tensor, rewards: Tensor, next_obs: Tensor,
-            done: Tensor, mask: Tensor) -> None:
-        """Append T transitions (leading axis T, shapes as in the module doc), wrapping
-        around; if T > capacity only the last ``capacity`` are kept."""
+            done: Tensor, mask: Tensor, horizon: Tensor | None = None) -> None:
+        """Append T transitions (leading axis T, shapes as in the module doc; ``horizon``
+        defaults to 1), wrapping around; if T > capacity only the last ``capacity`` are
+        kept."""
+        if horizon is None:
+            horizon = torch.ones(obs.shape[0], device=obs.device)
         data = {"obs": obs, "actions": actions, "rewards": rewards, "next_obs": next_obs,
-                "done": done, "mask": mask}
+                "done": done, "mask": mask, "horizon": horizon}
         shapes = self._shapes()
         T = obs.shape[0]
         for name, x in data.items():
@@ -113,6 +120,8 @@ class ReplayBuffer:
         if state["capacity"] != self.capacity:
             raise ValueError(f"checkpoint buffer capacity {state['capacity']} != {self.capacity}")
         size, shapes = int(state["size"]), self._shapes()
+        if "horizon" not in state:  # checkpoints from before n-step returns: one-step rows
+            state = {**state, "horizon": torch.ones(size)}
         for name in _FIELDS:
             x = state[name]
             if tuple(x.shape) != (size,) + shapes[name]:

@@ -3,7 +3,8 @@ defender, all n_def of each updated as one batched model.
 
 - Critic i: Q_i(o_1..o_n, a_1..a_n), target y_i = r_i + gamma (1 - done_i) Q'_i(o', mu'(o')),
   bootstrapping cut where defender i's episode terminated (damaged, or every intruder done)
-  but not at the time limit (Eq. 10).
+  but not at the time limit (Eq. 10). With ``maddpg.n_step`` = n > 1, r_i is the discounted
+  sum of n rewards and gamma becomes gamma^m (``returns.py``).
 - Actor i: maximise Q_i with only agent i's action re-sampled from mu_i(o_i), the other
   agents' actions from the buffer (Eq. 9).
 - Every agent is sampled at the same buffer rows; a dead defender's rows are masked out of
@@ -55,7 +56,8 @@ class MADDPG:
         with torch.no_grad():
             next_a = self.actor_target.forward_team(next_obs, 0, transformed=True,
                                                     basis=next_basis)
-            y = b.rewards + cfg.gamma * (1 - b.done) * self.critic_target(
+            discount = cfg.gamma ** b.horizon[:, None]  # gamma^m, m = 1 but for n-step rows
+            y = b.rewards + discount * (1 - b.done) * self.critic_target(
                 next_obs, next_a, transformed=True, basis=next_basis)
         q = self.critics(obs, b.actions, transformed=True, basis=basis)  # (batch, n_def)
         critic_loss = (b.mask * (q - y) ** 2).sum() / live  # Eq. 10

@@ -35,6 +35,7 @@ from ..scene.rollout import EpisodeResults, play
 from . import de
 from .elite import replace_weakest, select_elites
 from .maddpg import MADDPG
+from .returns import n_step_transitions
 
 POPULATION_METHODS = ("mrpm", "mrpm-we", "de")
 GRADIENT_METHODS = ("mrpm", "mrpm-we", "maddpg")
@@ -127,13 +128,15 @@ class Trainer:
         return policy
 
     def _store_transitions(self, res: EpisodeResults) -> None:
-        """Every live step of every episode, with its hindsight-final reward, to the buffer."""
-        rec, terms = res.record, res.terms
+        """Every live step of every episode, with its hindsight-final reward (summed over
+        ``maddpg.n_step`` steps), to the buffer."""
+        rec, terms, m = res.record, res.terms, self.cfg.maddpg
         reward = variant_reward(terms, self.cfg.reward.variant)  # (B, K, n_def)
         live = terms.mask.any(-1)  # (B, K): steps with a running defender
+        reward, next_obs, done, horizon = n_step_transitions(rec.obs, reward, rec.terminal,
+                                                             live, m.n_step, m.gamma)
         self.pg.buffer.add(rec.obs[:, :-1][live], rec.actions[live], reward[live],
-                           rec.obs[:, 1:][live], rec.terminal[live].float(),
-                           terms.mask[live].float())
+                           next_obs[live], done[live], terms.mask[live].float(), horizon[live])
 
     def _pg_metrics(self, res: EpisodeResults, n_pop: int) -> dict[str, float]:
         return {"pg_fitness": float(res.team_fitness[n_pop:].mean()),
