@@ -80,3 +80,22 @@ def test_n_step_rows_bootstrap_with_gamma_to_the_m():
         want = (batch.mask * (q - y) ** 2).sum() / batch.mask.sum()
     got = m.update(torch.Generator().manual_seed(5))["critic_loss"]
     assert abs(got - float(want)) < 1e-5 * max(1.0, float(want))
+
+
+def test_prepared_chunks_give_the_same_steps_as_one_by_one(monkeypatch):
+    # samples drawn and featurised several steps at a time: the same losses and weights as
+    # one draw and one feature pass per step (ego frame on, chunk boundaries crossed)
+    import mrpm_cli.learners.maddpg as maddpg_module
+    cfg = build_config("smoke", overrides=["net.layers=2", "net.actor_width=8",
+                                           "net.critic_width=8", "maddpg.batch_size=16",
+                                           "net.ego_frame=true", "net.sort_intruders=true",
+                                           "net.polar_inputs=true"])
+    runs = []
+    for chunk in (1, 3):
+        monkeypatch.setattr(maddpg_module, "PREPARE_CHUNK", chunk)
+        trainer = Trainer(cfg, torch.device("cpu"))
+        trainer.step()  # fills the buffer
+        g = torch.Generator().manual_seed(7)
+        runs.append((trainer.pg.updates(7, g), [p.clone() for p in trainer.pg.critics.parameters()]))
+    assert runs[0][0] == runs[1][0]
+    assert all(torch.equal(p, q) for p, q in zip(runs[0][1], runs[1][1]))

@@ -13,13 +13,34 @@ defender, all n_def of each updated as one batched model.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 from torch import Tensor
 
 from ..config import MADDPGConfig, NetConfig, SceneConfig
 from ..policies.features import ObservationFeatures
 from ..policies.networks import Critics, TeamActors, make_target, own_action_inputs, soft_update
-from .buffer import ReplayBuffer
+from .buffer import Batch, ReplayBuffer
+
+PREPARE_CHUNK = 50  # gradient steps whose samples go through the input features at once
+
+
+class _Prepared(NamedTuple):
+    """A sample and its network inputs: features, ego bases, played actions in ego frames
+    (the actions themselves without an ego frame)."""
+
+    batch: Batch
+    obs: Tensor
+    next_obs: Tensor
+    basis: Tensor | None
+    next_basis: Tensor | None
+    ego_actions: Tensor
+
+    def slice(self, lo: int, hi: int) -> "_Prepared":
+        return _Prepared(*(None if x is None else
+                           Batch(*(y[lo:hi] for y in x)) if isinstance(x, Batch) else x[lo:hi]
+                           for x in self))
 
 
 class MADDPG:
@@ -46,20 +67,39 @@ class MADDPG:
 
     def update(self, generator: torch.Generator) -> dict[str, float]:
         """One gradient step of every critic and actor on one shared sample."""
-        cfg = self.cfg
-        b = self.buffer.sample(cfg.batch_size, generator)
-        live = b.mask.sum().clamp(min=1.0)
-        # actors and critics share one input transform: apply it once per sampled batch
+        return self.updates(1, generator)[0]
+
+    def updates(self, count: int, generator: torch.Generator) -> list[dict[str, float]]:
+        """``count`` gradient steps, each on its own sample. The rows of up to
+        ``PREPARE_CHUNK`` steps are drawn in one go (the same indices as one draw per step)
+        and go through the input features together, which are per-row and so give the
+        same values as step by step, at a fraction of the per-call overhead."""
+        losses = []
+        bs = self.cfg.batch_size
+        for start in range(0, count, PREPARE_CHUNK):
+            k = min(PREPARE_CHUNK, count - start)
+            rows = self._prepare(self.buffer.sample(k * bs, generator))
+            losses += [self._step(rows.slice(j * bs, (j + 1) * bs)) for j in range(k)]
+        return losses
+
+    def _prepare(self, b: Batch) -> "_Prepared":
+        # actors and critics share one input transform: apply it once per sampled row
         f = self.features
         basis, next_basis = f.basis(b.obs), f.basis(b.next_obs)  # None without an ego frame
-        obs, next_obs = f(b.obs, basis), f(b.next_obs, next_basis)
+        return _Prepared(b, f(b.obs, basis), f(b.next_obs, next_basis), basis, next_basis,
+                         f.actions_to_ego(b.actions, basis))
+
+    def _step(self, p: "_Prepared") -> dict[str, float]:
+        cfg, b, f = self.cfg, p.batch, self.features
+        live = b.mask.sum().clamp(min=1.0)
         with torch.no_grad():
-            next_a = self.actor_target.forward_team(next_obs, 0, transformed=True,
-                                                    basis=next_basis)
+            next_a = self.actor_target.forward_team(p.next_obs, 0, transformed=True,
+                                                    basis=p.next_basis)
             discount = cfg.gamma ** b.horizon[:, None]  # gamma^m, m = 1 but for n-step rows
             y = b.rewards + discount * (1 - b.done) * self.critic_target(
-                next_obs, next_a, transformed=True, basis=next_basis)
-        q = self.critics(obs, b.actions, transformed=True, basis=basis)  # (batch, n_def)
+                p.next_obs, next_a, transformed=True, basis=p.next_basis)
+        q = self.critics(p.obs, p.ego_actions, transformed=True, basis=p.basis,
+                         ego_actions=True)  # (batch, n_def)
         critic_loss = (b.mask * (q - y) ** 2).sum() / live  # Eq. 10
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
@@ -67,10 +107,11 @@ class MADDPG:
             torch.nn.utils.clip_grad_norm_(self.critics.parameters(), cfg.grad_clip)
         self.critic_opt.step()
 
-        logits = self.actor.forward_team(obs, 0, logits=True, transformed=True)
-        fresh = f.actions_to_world(torch.sigmoid(logits), basis)
-        q_pi = self.critics(obs, own_action_inputs(b.actions, fresh), transformed=True,
-                            basis=basis)  # Eq. 9
+        logits = self.actor.forward_team(p.obs, 0, logits=True, transformed=True)
+        # agent i's fresh action, as the critics see it (through the world frame, as played)
+        fresh = f.actions_to_ego(f.actions_to_world(torch.sigmoid(logits), p.basis), p.basis)
+        q_pi = self.critics(p.obs, own_action_inputs(p.ego_actions, fresh), transformed=True,
+                            basis=p.basis, ego_actions=True)  # Eq. 9
         actor_loss = -(b.mask * q_pi).sum() / live
         if cfg.action_reg > 0:  # keeps the sigmoid out of saturation (as MADDPG's own code)
             actor_loss = actor_loss + cfg.action_reg * (b.mask[..., None] * logits ** 2).sum() / live

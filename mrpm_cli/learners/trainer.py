@@ -174,7 +174,7 @@ class Trainer:
         if not self.uses_pg or len(self.pg.buffer) < max(self.cfg.maddpg.warmup, 1):
             return {"critic_loss": math.nan, "actor_loss": math.nan}
         n = self.cfg.maddpg.updates_per_generation
-        losses = [self.pg.update(self.gen) for _ in range(n)]
+        losses = self.pg.updates(n, self.gen)
         self.grad_updates += n
         if not losses:
             return {"critic_loss": math.nan, "actor_loss": math.nan}

@@ -306,11 +306,11 @@ class Critics(nn.Module):
                    features=ObservationFeatures.from_config(scene, net, device))
 
     def forward(self, obs: Tensor, actions: Tensor, transformed: bool = False,
-                basis: Tensor | None = None) -> Tensor:
+                basis: Tensor | None = None, ego_actions: bool = False) -> Tensor:
         """``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, out_dim); with an
         ego frame ``basis`` = ``features.basis`` of the raw observation comes with it.
         ``actions`` are world-frame; with an ego frame each defender's is turned into its
-        own frame."""
+        own frame (``ego_actions``: the caller did that already)."""
         n = self.n_def
         width = self.mlp.dims[0] // n - ACT_DIM if transformed else self.obs_dim
         if obs.dim() != 3 or obs.shape[1:] != (n, width):
@@ -322,7 +322,7 @@ class Critics(nn.Module):
             obs = f(obs, basis)
         elif f is not None and f.ego_frame and basis is None:
             raise ValueError("ego-frame critics on transformed inputs need their basis")
-        if basis is not None:
+        if basis is not None and not ego_actions:
             actions = f.actions_to_ego(actions, basis if actions.dim() == 3
                                        else basis.unsqueeze(0))
         o = obs.reshape(1, B, -1).expand(n, B, obs.shape[1] * obs.shape[2])
