@@ -1,0 +1,111 @@
+"""Where do defenders fail? Interceptions per defender, timing, and the last intruder.
+
+    python benchmarks/failures.py [RUN ...] [--baselines assign,greedy] [--case 2v3]
+                                  [--episodes 1000] [--seed 1] [--threads 1]
+
+A diagnostic: it plays each trained run's x* (noise-free) and each scripted defender on
+the same *training* seeds (``rng.train_seeds(seed, ...)``; tune on these, never on
+evaluation seeds) and prints, per policy:
+
+- SR, damaged and arrived intruders;
+- how the interceptions split over the defenders (each episode's counts, highest first,
+  e.g. "2+1": one defender intercepted two intruders, the other one);
+- the median time at which the 1st, 2nd, ... intruder was done (damaged or arrived);
+- over the episodes in which exactly one intruder arrived: at the moment the other
+  intruders were all done, that intruder's distance from the region's centre, the
+  nearest and farthest defender's distance to it, the time it had left, and the nearest
+  and farthest defender's distance to it just before it arrived.
+
+The runs must be of the case given (their scene replaces the case's preset).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mrpm_cli import rng
+from mrpm_cli.config import build_config
+from mrpm_cli.policies.scripted import make_scripted
+from mrpm_cli.runs.training import best_team_policy
+from mrpm_cli.scene import MRPE
+from mrpm_cli.scene.rollout import play
+
+
+def failure_table(env: MRPE, policy, seeds: torch.Tensor, reward) -> dict:
+    """The measures of the module doc for one policy on ``seeds``."""
+    nd, dt = env.n_def, env.cfg.dt
+    with torch.inference_mode():
+        res = play(env, policy, seeds, reward, record=True)
+    running = res.record.running.cpu().numpy()[:, :, nd:]  # (B, K+1, M)
+    pos = res.record.pos.cpu().numpy()
+    center = np.asarray(env.cfg.center)
+    still = running[:, -1]
+    done_at = np.where(still, running.shape[1], np.argmax(~running, axis=1))  # first step done
+    kills = res.final_state.n_intercepts.cpu().numpy()
+    split = ["+".join(str(k) for k in sorted(row, reverse=True)) for row in kills]
+    names, counts = np.unique(split, return_counts=True)
+    arrived = res.arrived_intruders.cpu().numpy()
+    out = {"success": float(res.success.float().mean()),
+           "damaged": float(res.damaged_intruders.float().mean()),
+           "arrived": float(arrived.mean()),
+           "split": {n: int(c) for n, c in sorted(zip(names, counts), key=lambda x: -x[1])},
+           "done_times": (np.median(np.sort(done_at, 1), 0) * dt).round(1).tolist()}
+    arrivals = res.final_state.arrived.cpu().numpy()
+    last = []
+    for b in np.where((arrived == 1) & ~still.any(1))[0]:
+        j = int(np.argmax(arrivals[b]))
+        others = np.delete(done_at[b], j)
+        k = int(others.max()) if others.size else 0  # the others are all done by step k
+        ka = int(done_at[b, j])
+        if k >= ka:
+            continue  # it arrived before the others were done
+        d_now = np.linalg.norm(pos[b, k, :nd] - pos[b, k, nd + j], axis=1)
+        d_end = np.linalg.norm(pos[b, ka - 1, :nd] - pos[b, ka - 1, nd + j], axis=1)
+        last.append([np.linalg.norm(pos[b, k, nd + j] - center), d_now.min(), d_now.max(),
+                     (ka - k) * dt, d_end.min(), d_end.max()])
+    out["last_intruder"] = (np.median(np.asarray(last), 0).round(1).tolist() if last else None)
+    out["last_intruder_episodes"] = len(last)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="*", type=Path, help="trained run folders")
+    ap.add_argument("--baselines", default="assign,greedy", help="scripted defenders")
+    ap.add_argument("--case", default="2v3")
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--seed", type=int, default=1, help="training seed space to draw from")
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    device = torch.device("cpu")
+    cfg = build_config(None, args.case, [])
+    seeds = rng.train_seeds(args.seed, 0, args.episodes, device)
+    policies = {name: (cfg, make_scripted(name, cfg.scene))
+                for name in filter(None, args.baselines.split(","))}
+    for run in args.runs:
+        policies[str(run)] = best_team_policy(run, device)
+    print(f"{args.case}, {args.episodes} training-seed episodes (seed space {args.seed})")
+    print("last intruder (episodes with one arrival): its distance from the centre when "
+          "the others were done, nearest/farthest defender to it then, time it had left, "
+          "nearest/farthest defender to it as it arrived")
+    for name, (pcfg, policy) in policies.items():
+        t = failure_table(MRPE(pcfg.scene, device), policy, seeds, pcfg.reward)
+        print(f"\n{name}: SR {t['success']:.1%}, damaged {t['damaged']:.2f}, "
+              f"arrived {t['arrived']:.2f}")
+        print("  interceptions per defender:",
+              ", ".join(f"{k}: {v}" for k, v in t["split"].items()))
+        print("  median time the k-th intruder was done (s):", t["done_times"])
+        if t["last_intruder"] is not None:
+            c, dn, df, left, en, ef = t["last_intruder"]
+            print(f"  last intruder ({t['last_intruder_episodes']} episodes): {c} from the "
+                  f"centre; defenders {dn} / {df} from it, {left} s left; "
+                  f"{en} / {ef} as it arrived")
+
+
+if __name__ == "__main__":
+    main()
