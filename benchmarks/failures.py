@@ -67,9 +67,37 @@ def failure_table(env: MRPE, policy, seeds: torch.Tensor, reward) -> dict:
         d_end = np.linalg.norm(pos[b, ka - 1, :nd] - pos[b, ka - 1, nd + j], axis=1)
         last.append([np.linalg.norm(pos[b, k, nd + j] - center), d_now.min(), d_now.max(),
                      (ka - k) * dt, d_end.min(), d_end.max()])
+    out.update(_retargeting(res.record, nd, int(round(2.0 / dt))))
     out["last_intruder"] = (np.median(np.asarray(last), 0).round(1).tolist() if last else None)
     out["last_intruder_episodes"] = len(last)
     return out
+
+
+def _retargeting(rec, nd: int, window: int) -> dict:
+    """Mean cosine between each running defender's acceleration command and the direction
+    to its nearest running intruder: over every step, and over the ``window`` steps after
+    the intruder it was nearest to was done (damaged or arrived) while others still run."""
+    pos, running = rec.pos[:, :-1], rec.running[:, :-1]  # the state each action was taken in
+    a = rec.actions
+    cmd = torch.stack([a[..., 3] - a[..., 2], a[..., 0] - a[..., 1]], -1)  # (B, K, nd, 2)
+    rel = pos[:, :, None, nd:] - pos[:, :, :nd, None]  # (B, K, nd, M, 2)
+    dist = torch.where(running[:, :, None, nd:], rel.norm(dim=-1), torch.inf)
+    near = dist.argmin(-1)  # (B, K, nd)
+    any_int = running[:, :, nd:].any(-1, keepdim=True)
+    to = torch.gather(rel, 3, near[..., None, None].expand(*near.shape, 1, 2)).squeeze(3)
+    cos = (cmd * to).sum(-1) / (cmd.norm(dim=-1) * to.norm(dim=-1)).clamp_min(1e-9)
+    valid = running[:, :, :nd] & any_int & (cmd.norm(dim=-1) > 1e-6)
+    # the intruder nearest at step k-1 is no longer running at step k
+    was = torch.gather(running[:, 1:, None, nd:].expand(-1, -1, nd, -1), 3,
+                       near[:, :-1, :, None]).squeeze(-1)
+    lost = torch.zeros_like(valid)
+    lost[:, 1:] = ~was & any_int[:, 1:]
+    after = torch.zeros_like(valid)
+    for j in range(window):  # mark the window after each loss
+        after[:, j:] |= lost[:, : lost.shape[1] - j]
+    sel = valid & after
+    return {"cos_all": float(cos[valid].mean()),
+            "cos_after_loss": float(cos[sel].mean()) if sel.any() else float("nan")}
 
 
 def main() -> None:
@@ -100,6 +128,9 @@ def main() -> None:
         print("  interceptions per defender:",
               ", ".join(f"{k}: {v}" for k, v in t["split"].items()))
         print("  median time the k-th intruder was done (s):", t["done_times"])
+        print(f"  pursuit cosine (command vs direction to the nearest intruder): "
+              f"{t['cos_all']:.2f} over all steps, {t['cos_after_loss']:.2f} in the 2 s after "
+              f"the defender's nearest intruder was done")
         if t["last_intruder"] is not None:
             c, dn, df, left, en, ef = t["last_intruder"]
             print(f"  last intruder ({t['last_intruder_episodes']} episodes): {c} from the "
