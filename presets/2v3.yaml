@@ -55,7 +55,8 @@ maddpg:
   updates_per_generation: 400  # updates, not episodes, limit learning here (docs/learners.md)
   episodes_per_generation: 4
   warmup: 2000
-  n_step: 1             # the paper's one-step TD target; n > 1 sums n rewards (docs/learners.md)
+  n_step: 5             # not in the paper (one-step targets): 5-step TD targets doubled the
+                        # 2v3 test SR at this budget (docs/learners.md, Longer credit)
 de:
   population: 10
   f_s: 0.48

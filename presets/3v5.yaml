@@ -55,7 +55,7 @@ maddpg:
   updates_per_generation: 400  # updates, not episodes, limit learning here (docs/learners.md)
   episodes_per_generation: 4
   warmup: 2000
-  n_step: 1             # the paper's one-step TD target; n > 1 sums n rewards (docs/learners.md)
+  n_step: 1             # the paper's one-step target; 5 helped on 2v3 but is not yet tried here
 de:
   population: 10
   f_s: 0.48
