@@ -63,7 +63,7 @@ de:
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 300      # the paper: 3.5 million; about 42 minutes here (7.2 per minute, benchmarks/train.py)
+  generations: 300      # the paper: 3.5 million; about 31 minutes here (9.8 per minute, benchmarks/train.py)
   episodes_per_team: 1
   seed: 0
 eval:

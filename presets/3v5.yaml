@@ -62,7 +62,7 @@ de:
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 200      # the paper: 3.5 million; about 40 minutes here (5.0 per minute, benchmarks/train.py)
+  generations: 200      # the paper: 3.5 million; about 32 minutes here (6.3 per minute, benchmarks/train.py)
   episodes_per_team: 1
   seed: 0
 eval:
