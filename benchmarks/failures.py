@@ -29,7 +29,7 @@ import torch
 
 from mrpm_cli import rng
 from mrpm_cli.config import build_config
-from mrpm_cli.policies.scripted import make_scripted
+from mrpm_cli.policies.scripted import action_command, make_scripted
 from mrpm_cli.runs.training import best_team_policy
 from mrpm_cli.scene import MRPE
 from mrpm_cli.scene.rollout import play
@@ -78,8 +78,7 @@ def _retargeting(rec, nd: int, window: int) -> dict:
     to its nearest running intruder: over every step, and over the ``window`` steps after
     the intruder it was nearest to was done (damaged or arrived) while others still run."""
     pos, running = rec.pos[:, :-1], rec.running[:, :-1]  # the state each action was taken in
-    a = rec.actions
-    cmd = torch.stack([a[..., 3] - a[..., 2], a[..., 0] - a[..., 1]], -1)  # (B, K, nd, 2)
+    cmd = action_command(rec.actions)  # (B, K, nd, 2)
     rel = pos[:, :, None, nd:] - pos[:, :, :nd, None]  # (B, K, nd, M, 2)
     dist = torch.where(running[:, :, None, nd:], rel.norm(dim=-1), torch.inf)
     near = dist.argmin(-1)  # (B, K, nd)

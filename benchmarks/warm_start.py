@@ -29,6 +29,7 @@ from imitation import greedy_demonstrations, imitate
 from mrpm_cli.config import build_config
 from mrpm_cli.learners.trainer import Trainer
 from mrpm_cli.policies.features import ObservationFeatures
+from mrpm_cli.policies.scripted import action_command
 from mrpm_cli.scene import MRPE
 
 
@@ -44,7 +45,7 @@ def pursuit_cosines(trainer: Trainer, rows: int = 4096) -> tuple[float, float, f
     feats, basis = pg.features(b.obs), pg.features.basis(b.obs)
     with torch.no_grad():
         a0 = pg.actor.forward_team(feats, 0, transformed=True, basis=basis)[:, 0]
-    acc = torch.stack([a0[:, 3] - a0[:, 2], a0[:, 0] - a0[:, 1]], 1)[keep]
+    acc = action_command(a0)[keep]
     actor_cos = (acc * pursuit[keep]).sum(1) / acc.norm(dim=-1).clamp_min(1e-12)
     q = []
     with torch.no_grad():

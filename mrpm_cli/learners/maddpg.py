@@ -38,9 +38,9 @@ class _Prepared(NamedTuple):
     ego_actions: Tensor
 
     def slice(self, lo: int, hi: int) -> "_Prepared":
-        return _Prepared(*(None if x is None else
-                           Batch(*(y[lo:hi] for y in x)) if isinstance(x, Batch) else x[lo:hi]
-                           for x in self))
+        rows = slice(lo, hi)
+        cut = lambda x: None if x is None else x[rows]  # noqa: E731
+        return _Prepared(Batch(*(x[rows] for x in self.batch)), *(cut(x) for x in self[1:]))
 
 
 class MADDPG:

@@ -130,11 +130,11 @@ class Trainer:
     def _store_transitions(self, res: EpisodeResults) -> None:
         """Every live step of every episode, with its hindsight-final reward (summed over
         ``maddpg.n_step`` steps), to the buffer."""
-        rec, terms, m = res.record, res.terms, self.cfg.maddpg
+        rec, terms, pg_cfg = res.record, res.terms, self.cfg.maddpg
         reward = variant_reward(terms, self.cfg.reward.variant)  # (B, K, n_def)
         live = terms.mask.any(-1)  # (B, K): steps with a running defender
-        reward, next_obs, done, horizon = n_step_transitions(rec.obs, reward, rec.terminal,
-                                                             live, m.n_step, m.gamma)
+        reward, next_obs, done, horizon = n_step_transitions(
+            rec.obs, reward, rec.terminal, live, pg_cfg.n_step, pg_cfg.gamma)
         self.pg.buffer.add(rec.obs[:, :-1][live], rec.actions[live], reward[live],
                            next_obs[live], done[live], terms.mask[live].float(), horizon[live])
 

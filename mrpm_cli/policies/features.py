@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from ..config import NetConfig, SceneConfig
-from .scripted import accel_to_action
+from .scripted import accel_to_action, action_command
 
 Tensor = torch.Tensor
 
@@ -156,7 +156,7 @@ def _rotate(v: Tensor, u: Tensor, direction: int) -> Tensor:
 def _command(actions: Tensor) -> Tensor:
     """The acceleration command (right - left, up - down) of actions (..., 5), clipped to
     norm 1 as the scene clips a_max times it to a_max."""
-    v = torch.stack([actions[..., 3] - actions[..., 2], actions[..., 0] - actions[..., 1]], -1)
+    v = action_command(actions)
     norm = v.norm(dim=-1, keepdim=True)
     return v / torch.where(norm > 1, norm, torch.ones_like(norm))
 

@@ -51,6 +51,12 @@ def accel_to_action(acc: torch.Tensor, a_max: float) -> torch.Tensor:
     return out.clamp(0.0, 1.0)
 
 
+def action_command(actions: torch.Tensor) -> torch.Tensor:
+    """5 action values (..., 5) -> the unclipped command (right - left, up - down) (..., 2)
+    that the scene scales by a_max (and then clips to norm a_max); accel_to_action's inverse."""
+    return torch.stack([actions[..., 3] - actions[..., 2], actions[..., 0] - actions[..., 1]], -1)
+
+
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
