@@ -39,12 +39,12 @@ def pursuit_cosines(trainer: Trainer, rows: int = 4096) -> tuple[float, float, f
     b = pg.buffer.sample(rows, torch.Generator().manual_seed(0))
     now = b.obs[:, 0].reshape(rows, 2, -1, 5)[:, 1, scene.n_def:]  # defender 0's intruders
     keep = (b.mask[:, 0] > 0) & (now[..., 4] > 0.5).any(1)
-    # the unit vector to defender 0's nearest running intruder: the ego frame's basis
-    pursuit = ObservationFeatures(scene.n_def, scene.n_int, ego_frame=True).basis(b.obs[:, 0])
+    # the unit vector to defender 0's nearest running intruder: its ego frame's x axis
+    pursuit = ObservationFeatures(scene.n_def, scene.n_int, ego_frame=True).frame(b.obs[:, 0])
     angles = torch.arange(16) * 2 * math.pi / 16
-    feats, basis = pg.features(b.obs), pg.features.basis(b.obs)
+    feats, frame = pg.features(b.obs), pg.features.frame(b.obs)
     with torch.no_grad():
-        a0 = pg.actor.forward_team(feats, 0, transformed=True, basis=basis)[:, 0]
+        a0 = pg.actor.forward_team(feats, 0, transformed=True, frame=frame)[:, 0]
     acc = action_command(a0)[keep]
     actor_cos = (acc * pursuit[keep]).sum(1) / acc.norm(dim=-1).clamp_min(1e-12)
     q = []
@@ -53,7 +53,7 @@ def pursuit_cosines(trainer: Trainer, rows: int = 4096) -> tuple[float, float, f
             act = b.actions.clone()  # (up, down, left, right, stop) for direction a
             act[:, 0] = torch.tensor([max(math.sin(a), 0), max(-math.sin(a), 0),
                                       max(-math.cos(a), 0), max(math.cos(a), 0), 0.0])
-            q.append(pg.critics(feats, act, transformed=True, basis=basis)[:, 0])
+            q.append(pg.critics(feats, act, transformed=True, frame=frame)[:, 0])
     q = torch.stack(q, 1)[keep]
     best = angles[q.argmax(1)]
     cos = best.cos() * pursuit[keep, 0] + best.sin() * pursuit[keep, 1]

@@ -127,11 +127,16 @@ class NetConfig:
     # Network inputs and actor outputs in each defender's frame toward its nearest running
     # intruder (policies/features.py). Off is the paper's world frame.
     ego_frame: bool = False
+    # With ego_frame: the actor's command is a velocity (in units of def_v_max), flown by
+    # velocity control at full acceleration, instead of an acceleration. Off is the paper's.
+    velocity_commands: bool = False
 
     def validate(self) -> None:
         _require(self.layers >= 2, "net.layers must be at least 2")
         _require(self.actor_width >= 1 and self.critic_width >= 1, "net widths must be positive")
         _require(self.rel_pos_scale > 0, "net.rel_pos_scale must be positive")
+        _require(self.ego_frame or not self.velocity_commands,
+                 "net.velocity_commands needs net.ego_frame: true")
 
 
 @dataclass(frozen=True)

@@ -3,8 +3,10 @@
 import pytest
 import torch
 
-from mrpm_cli.config import NetConfig, SceneConfig
-from mrpm_cli.policies.features import ObservationFeatures
+from mrpm_cli.config import ConfigError, NetConfig, SceneConfig
+from mrpm_cli.policies.features import ObservationFeatures, _command, _rotate
+from mrpm_cli.policies.scripted import accel_to_action
+from mrpm_cli.scene.geometry import clip_norm
 from mrpm_cli.policies.networks import Critics, TeamActors, make_target
 
 
@@ -102,7 +104,7 @@ def test_ego_frame_by_hand():
     # nearest intruder straight up: the ego x axis is world +y, the ego y axis world -x
     f = ObservationFeatures(1, 2, ego_frame=True)
     obs = _obs_1v2_ego()
-    assert f.basis(obs).tolist() == [0.0, 1.0]
+    assert f.frame(obs).tolist() == [0.0, 1.0]
     out = f(obs).reshape(2, 3, 5)[1]
     expected = [[0.0, -0.1, 0.0, -0.1, 1.0],  # own position relative to the centre, velocity
                 [0.1, 0.0, -0.2, 0.0, 1.0],  # the intruder ahead, coming closer
@@ -110,9 +112,9 @@ def test_ego_frame_by_hand():
     torch.testing.assert_close(out, torch.tensor(expected))
     # "full thrust along ego x" is full thrust toward the intruder: world up
     toward = torch.tensor([0.0, 0.0, 0.0, 1.0, 0.3])
-    world = f.actions_to_world(toward, f.basis(obs))
+    world = f.actions_to_world(toward, f.frame(obs))
     torch.testing.assert_close(world, torch.tensor([1.0, 0.0, 0.0, 0.0, 0.3]))
-    torch.testing.assert_close(f.actions_to_ego(world, f.basis(obs)), toward)
+    torch.testing.assert_close(f.actions_to_ego(world, f.frame(obs)), toward)
     # the own position is taken from the region's centre, wherever the preset puts it
     off = ObservationFeatures.from_config(SceneConfig(n_def=1, n_int=2, center=(60.0, 100.0)),
                                           NetConfig(ego_frame=True))
@@ -120,15 +122,17 @@ def test_ego_frame_by_hand():
     # no running intruder: the world frame
     obs[5:] = 0.0
     obs[15:20] = obs[:5]
-    assert f.basis(obs).tolist() == [1.0, 0.0]
+    assert f.frame(obs).tolist() == [1.0, 0.0]
 
 
-def test_ego_features_do_not_change_when_the_scene_turns():
+@pytest.mark.parametrize("velocity_commands", [False, True])
+def test_ego_features_do_not_change_when_the_scene_turns(velocity_commands):
     # turning every position about the centre and every velocity by one angle leaves the
     # ego inputs unchanged and turns the world action by that angle
     scene = SceneConfig(n_def=2, n_int=3)
     net = NetConfig(layers=3, actor_width=8, critic_width=8, rel_pos_scale=30.0,
-                    sort_intruders=True, polar_inputs=True, ego_frame=True)
+                    sort_intruders=True, polar_inputs=True, ego_frame=True,
+                    velocity_commands=velocity_commands)
     f = ObservationFeatures.from_config(scene, net)
     actors = TeamActors.from_config(1, scene, net, generator=torch.Generator().manual_seed(0))
     blocks = torch.rand(6, 2, 2, 5, 5) - 0.5  # (B, def, half, agent, value)
@@ -148,10 +152,11 @@ def test_ego_features_do_not_change_when_the_scene_turns():
     torch.testing.assert_close(cmd(a_t), turn(cmd(a)), atol=1e-5, rtol=0)
 
 
-def test_ego_networks_equal_plain_networks_on_ego_inputs_and_commands():
+@pytest.mark.parametrize("velocity_commands", [False, True])
+def test_ego_networks_equal_plain_networks_on_ego_inputs_and_commands(velocity_commands):
     scene = SceneConfig(n_def=2, n_int=3)
     net = NetConfig(layers=3, actor_width=8, critic_width=8, sort_intruders=True,
-                    polar_inputs=True, ego_frame=True)
+                    polar_inputs=True, ego_frame=True, velocity_commands=velocity_commands)
     f = ObservationFeatures.from_config(scene, net)
     actors = TeamActors.from_config(2, scene, net, generator=torch.Generator().manual_seed(0))
     critics = Critics.from_config(scene, net, generator=torch.Generator().manual_seed(1))
@@ -159,12 +164,58 @@ def test_ego_networks_equal_plain_networks_on_ego_inputs_and_commands():
     plain_a.load_flat(actors.flat())
     plain_c.load_state_dict(critics.state_dict())
     obs, act = torch.rand(2, 7, 2, 50), torch.rand(7, 2, 5)
-    basis = f.basis(obs)
+    frame = f.frame(obs)
     with torch.no_grad():
-        torch.testing.assert_close(actors(obs), f.actions_to_world(plain_a(f(obs)), basis))
+        torch.testing.assert_close(actors(obs), f.actions_to_world(plain_a(f(obs)), frame))
         torch.testing.assert_close(actors.forward_team(f(obs[1]), 1, transformed=True,
-                                                       basis=basis[1]), actors(obs)[1])
+                                                       frame=frame[1]), actors(obs)[1])
         torch.testing.assert_close(critics(obs[0], act),
-                                   plain_c(f(obs[0]), f.actions_to_ego(act, basis[0])))
-    with pytest.raises(ValueError, match="basis"):
+                                   plain_c(f(obs[0]), f.actions_to_ego(act, frame[0])))
+    with pytest.raises(ValueError, match="frame"):
         critics(f(obs[0]), act, transformed=True)
+
+
+def test_velocity_commands_by_hand():
+    # 1v2, nearest intruder straight up (ego x = world +y); v_max 12, dt 0.1, a_max 4: gain 30
+    scene = SceneConfig(n_def=1, n_int=2, def_v_max=12.0, dt=0.1, def_a_max=4.0)
+    f = ObservationFeatures.from_config(scene, NetConfig(ego_frame=True, velocity_commands=True))
+    assert f.velocity_gain == pytest.approx(30.0)
+    obs = _obs_1v2_ego()
+    obs[17:19] = torch.tensor([0.5, 0.0])  # own velocity now: 6 units/s along world +x
+    assert f.frame(obs).tolist() == [0.0, 1.0, 0.5, 0.0]
+    # "full speed toward the intruder" from (6, 0): dv = (0, 12) - (6, 0), full thrust along
+    # (-6, 12) / |.| = (-0.447, 0.894): up 0.894, left 0.447
+    toward = torch.tensor([0.0, 0.0, 0.0, 1.0, 0.3])
+    torch.testing.assert_close(f.actions_to_world(toward, f.frame(obs)),
+                               torch.tensor([0.8944272, 0.0, 0.4472136, 0.0, 0.3]))
+    # "hold still": no command, full braking against the own velocity
+    hold = torch.tensor([0.5, 0.5, 0.5, 0.5, 0.0])
+    torch.testing.assert_close(f.actions_to_world(hold, f.frame(obs)),
+                               torch.tensor([0.0, 0.0, 1.0, 0.0, 0.0]))
+    # near the commanded velocity the control is proportional: (0, 0.99) -> up 30 * 0.01
+    obs[17:19] = torch.tensor([0.0, 0.99])
+    torch.testing.assert_close(f.actions_to_world(toward, f.frame(obs)),
+                               torch.tensor([0.3, 0.0, 0.0, 0.0, 0.3]))
+
+
+def test_velocity_commands_equal_scripted_velocity_control():
+    # the world action is the scripted defenders' velocity control toward c v_max
+    scene = SceneConfig(n_def=2, n_int=3)
+    f = ObservationFeatures.from_config(scene, NetConfig(ego_frame=True, velocity_commands=True))
+    blocks = torch.rand(64, 2, 2, 5, 5) - 0.5
+    blocks[..., 4] = 1.0
+    obs, actions = blocks.reshape(64, 2, 50), torch.rand(64, 2, 5)
+    frame = f.frame(obs)
+    vel = obs[..., 27:29] * scene.def_v_max  # current half, own block, vx vy (world units)
+    c = _rotate(_command(actions), frame, +1)
+    acc = clip_norm((c * scene.def_v_max - vel) / scene.dt, scene.def_a_max)
+    expected = accel_to_action(acc, scene.def_a_max)[..., :4]
+    torch.testing.assert_close(f.actions_to_world(actions, frame)[..., :4], expected,
+                               atol=1e-6, rtol=0)
+
+
+def test_velocity_commands_need_the_ego_frame():
+    with pytest.raises(ConfigError, match="velocity_commands needs net.ego_frame"):
+        NetConfig(velocity_commands=True).validate()
+    with pytest.raises(ValueError, match="ego frame"):
+        ObservationFeatures(1, 1, velocity_gain=30.0)

@@ -27,14 +27,14 @@ PREPARE_CHUNK = 50  # gradient steps whose samples go through the input features
 
 
 class _Prepared(NamedTuple):
-    """A sample and its network inputs: features, ego bases, played actions in ego frames
+    """A sample and its network inputs: features, ego frames, played actions in those frames
     (the actions themselves without an ego frame)."""
 
     batch: Batch
     obs: Tensor
     next_obs: Tensor
-    basis: Tensor | None
-    next_basis: Tensor | None
+    frame: Tensor | None
+    next_frame: Tensor | None
     ego_actions: Tensor
 
     def slice(self, lo: int, hi: int) -> "_Prepared":
@@ -85,20 +85,20 @@ class MADDPG:
     def _prepare(self, b: Batch) -> "_Prepared":
         # actors and critics share one input transform: apply it once per sampled row
         f = self.features
-        basis, next_basis = f.basis(b.obs), f.basis(b.next_obs)  # None without an ego frame
-        return _Prepared(b, f(b.obs, basis), f(b.next_obs, next_basis), basis, next_basis,
-                         f.actions_to_ego(b.actions, basis))
+        frame, next_frame = f.frame(b.obs), f.frame(b.next_obs)  # None without an ego frame
+        return _Prepared(b, f(b.obs, frame), f(b.next_obs, next_frame), frame, next_frame,
+                         f.actions_to_ego(b.actions, frame))
 
     def _step(self, p: "_Prepared") -> dict[str, float]:
         cfg, b, f = self.cfg, p.batch, self.features
         live = b.mask.sum().clamp(min=1.0)
         with torch.no_grad():
             next_a = self.actor_target.forward_team(p.next_obs, 0, transformed=True,
-                                                    basis=p.next_basis)
+                                                    frame=p.next_frame)
             discount = cfg.gamma ** b.horizon[:, None]  # gamma^m, m = 1 but for n-step rows
             y = b.rewards + discount * (1 - b.done) * self.critic_target(
-                p.next_obs, next_a, transformed=True, basis=p.next_basis)
-        q = self.critics(p.obs, p.ego_actions, transformed=True, basis=p.basis,
+                p.next_obs, next_a, transformed=True, frame=p.next_frame)
+        q = self.critics(p.obs, p.ego_actions, transformed=True, frame=p.frame,
                          ego_actions=True)  # (batch, n_def)
         critic_loss = (b.mask * (q - y) ** 2).sum() / live  # Eq. 10
         self.critic_opt.zero_grad(set_to_none=True)
@@ -109,9 +109,9 @@ class MADDPG:
 
         logits = self.actor.forward_team(p.obs, 0, logits=True, transformed=True)
         # agent i's fresh action, as the critics see it (through the world frame, as played)
-        fresh = f.actions_to_ego(f.actions_to_world(torch.sigmoid(logits), p.basis), p.basis)
+        fresh = f.actions_to_ego(f.actions_to_world(torch.sigmoid(logits), p.frame), p.frame)
         q_pi = self.critics(p.obs, own_action_inputs(p.ego_actions, fresh), transformed=True,
-                            basis=p.basis, ego_actions=True)  # Eq. 9
+                            frame=p.frame, ego_actions=True)  # Eq. 9
         actor_loss = -(b.mask * q_pi).sum() / live
         if cfg.action_reg > 0:  # keeps the sigmoid out of saturation (as MADDPG's own code)
             actor_loss = actor_loss + cfg.action_reg * (b.mask[..., None] * logits ** 2).sum() / live

@@ -11,11 +11,17 @@ only decide what the first dense layer of an actor or critic sees (``net.*`` key
   (3 values, computed from the scaled relative position) are appended.
 - ``ego_frame``: every 2D vector of the observation (the own position taken relative to
   the region's centre) is first turned into the frame whose x axis points from the
-  defender to its nearest running intruder in the current half (``basis``; the world
+  defender to its nearest running intruder in the current half (``frame``; the world
   frame when none runs). The actor's five outputs are then a command in that frame:
   ``actions_to_world`` turns them back into the scene's world-frame action, and critics
   see each defender's played action in its own frame (``actions_to_ego``). Pure pursuit
   is then one constant output, whatever the bearing of the intruder.
+- ``velocity_gain`` (``net.velocity_commands``, needs ``ego_frame``): the actor's command
+  c (norm <= 1) is a desired velocity c v_max,def rather than an acceleration; the
+  scene's action is the velocity control a = clip((c v_max,def - v) / dt, a_max), i.e.
+  the acceleration command clip(gain (c - v / v_max,def), 1) with gain = v_max,def /
+  (dt a_max,def). Turning to a new intruder, or holding still, is then one constant
+  output too. ``frame`` carries the own velocity v / v_max,def for it.
 
 Layout of the observation (SPEC §1): two halves [p^{t-1}, p^t], each N = n_def + n_int
 blocks of 5 values; block 0 is the defender itself [x, y, vx, vy, Run], blocks 1..N-1
@@ -43,6 +49,7 @@ class ObservationFeatures(nn.Module):
     def __init__(self, n_def: int, n_int: int, rel_pos_scale: float = 1.0,
                  sort_intruders: bool = False, polar_inputs: bool = False,
                  ego_frame: bool = False, center: tuple[float, float] = (0.5, 0.5),
+                 velocity_gain: float | None = None,
                  device: torch.device | str | None = None) -> None:
         super().__init__()
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
@@ -53,6 +60,9 @@ class ObservationFeatures(nn.Module):
         self.register_buffer("scale", scale, persistent=False)
         self.sort_intruders, self.polar_inputs = bool(sort_intruders), bool(polar_inputs)
         self.ego_frame = bool(ego_frame)
+        if velocity_gain is not None and not (self.ego_frame and velocity_gain > 0):
+            raise ValueError("velocity commands need an ego frame and a positive gain")
+        self.velocity_gain = velocity_gain
         # the ego frame's own position is taken from the region's centre (normalised, rho_c / b_c)
         origin = torch.zeros(self.n_agents, 2, device=device)
         origin[0] = torch.tensor([float(c) for c in center], device=device)
@@ -64,17 +74,20 @@ class ObservationFeatures(nn.Module):
     def from_config(cls, scene: SceneConfig, net: NetConfig,
                     device: torch.device | str | None = None) -> "ObservationFeatures":
         center = tuple(c / scene.arena for c in scene.center)
+        gain = (scene.def_v_max / (scene.dt * scene.def_a_max) if net.velocity_commands
+                else None)
         return cls(scene.n_def, scene.n_int, net.rel_pos_scale, net.sort_intruders,
-                   net.polar_inputs, net.ego_frame, center, device)
+                   net.polar_inputs, net.ego_frame, center, gain, device)
 
     @property
     def is_identity(self) -> bool:
         return (self.rel_pos_scale == 1.0 and not self.sort_intruders and not self.polar_inputs
                 and not self.ego_frame)
 
-    def basis(self, obs: Tensor) -> Tensor | None:
+    def frame(self, obs: Tensor) -> Tensor | None:
         """(..., obs_dim) -> (..., 2): the unit vector from the defender to its nearest
-        running intruder in the current half, (1, 0) when none runs; None without
+        running intruder in the current half, (1, 0) when none runs; with velocity commands
+        (..., 4), the own velocity v / v_max,def of the current half appended; None without
         ``ego_frame``. Constant for gradients."""
         if not self.ego_frame:
             return None
@@ -85,30 +98,38 @@ class ObservationFeatures(nn.Module):
         rel = rel.squeeze(-2)
         norm = rel.norm(dim=-1, keepdim=True)
         found = key.gather(-1, nearest).isfinite() & (norm > 0)
-        return torch.where(found, rel / norm.clamp_min(1e-12), torch.tensor([1.0, 0.0],
+        axis = torch.where(found, rel / norm.clamp_min(1e-12), torch.tensor([1.0, 0.0],
                            dtype=obs.dtype, device=obs.device).expand_as(rel))
+        if self.velocity_gain is None:
+            return axis
+        own_velocity = obs.detach().reshape(*obs.shape[:-1], 2, self.n_agents, BLOCK)[..., 1, 0, 2:4]
+        return torch.cat([axis, own_velocity], -1)
 
-    def actions_to_world(self, actions: Tensor, basis: Tensor | None) -> Tensor:
+    def actions_to_world(self, actions: Tensor, frame: Tensor | None) -> Tensor:
         """Ego-frame actions (..., 5) -> the scene's world-frame actions (identity without
-        ``ego_frame``); ``basis`` (..., 2) broadcasts against ``actions[..., 0]``."""
-        if basis is None:
+        ``ego_frame``); ``frame`` (..., 2 or 4) broadcasts against ``actions[..., 0]``. With
+        velocity commands, the world-frame command is the velocity control toward it."""
+        if frame is None:
             return actions
-        return _from_command(_rotate(_command(actions), basis, +1), actions[..., 4])
+        command = _rotate(_command(actions), frame, +1)
+        if self.velocity_gain is not None:
+            command = _clip_unit(self.velocity_gain * (command - frame[..., 2:4]))
+        return _from_command(command, actions[..., 4])
 
-    def actions_to_ego(self, actions: Tensor, basis: Tensor | None) -> Tensor:
+    def actions_to_ego(self, actions: Tensor, frame: Tensor | None) -> Tensor:
         """World-frame actions (..., 5) -> the same command in the ego frame."""
-        if basis is None:
+        if frame is None:
             return actions
-        return _from_command(_rotate(_command(actions), basis, -1), actions[..., 4])
+        return _from_command(_rotate(_command(actions), frame, -1), actions[..., 4])
 
-    def forward(self, obs: Tensor, basis: Tensor | None = None) -> Tensor:
-        """``basis``: ``self.basis(obs)`` when the caller has it already."""
+    def forward(self, obs: Tensor, frame: Tensor | None = None) -> Tensor:
+        """``frame``: ``self.frame(obs)`` when the caller has it already."""
         if self.is_identity:
             return obs
         lead = obs.shape[:-1]
         o = obs.reshape(*lead, 2, self.n_agents, BLOCK)
         if self.ego_frame:
-            o = self._in_ego_frame(o, self.basis(obs) if basis is None else basis)
+            o = self._in_ego_frame(o, self.frame(obs) if frame is None else frame)
         if self.rel_pos_scale != 1.0:
             o = o * self.scale
         if self.sort_intruders and self.n_int > 1:
@@ -122,11 +143,11 @@ class ObservationFeatures(nn.Module):
         polar = torch.cat([dist, unit], dim=-1).reshape(*lead, -1)
         return torch.cat([x, polar], dim=-1)
 
-    def _in_ego_frame(self, o: Tensor, basis: Tensor) -> Tensor:
+    def _in_ego_frame(self, o: Tensor, frame: Tensor) -> Tensor:
         """Blocks (..., 2, N, 5) with positions and velocities in the ego frame; the own
         position is taken relative to the region's centre first (``origin``)."""
         pos = o[..., :2] - self.origin.to(o.dtype)
-        b = basis[..., None, None, :]
+        b = frame[..., None, None, :]
         return torch.cat([_rotate(pos, b, -1), _rotate(o[..., 2:4], b, -1), o[..., 4:]], -1)
 
     def _sorted(self, o: Tensor) -> Tensor:
@@ -141,14 +162,14 @@ class ObservationFeatures(nn.Module):
 
 def _intruder_key(now: Tensor) -> Tensor:
     """Intruder blocks of one half (..., n_int, 5) -> squared distance (..., n_int), inf for
-    done intruders: the order of ``sort_intruders`` and the nearest of ``basis``."""
+    done intruders: the order of ``sort_intruders`` and the nearest of ``frame``."""
     dist2 = now[..., :2].square().sum(-1)
     return torch.where(now[..., 4] > 0.5, dist2, torch.full_like(dist2, float("inf")))
 
 
 def _rotate(v: Tensor, u: Tensor, direction: int) -> Tensor:
-    """v (..., 2) from the frame whose x axis is the unit vector u to the world frame (+1),
-    or from the world frame to that frame (-1)."""
+    """v (..., 2) from the frame whose x axis is the unit vector u (its first two values)
+    to the world frame (+1), or from the world frame to that frame (-1)."""
     c, s = u[..., 0], u[..., 1] * direction
     return torch.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
 
@@ -156,7 +177,11 @@ def _rotate(v: Tensor, u: Tensor, direction: int) -> Tensor:
 def _command(actions: Tensor) -> Tensor:
     """The acceleration command (right - left, up - down) of actions (..., 5), clipped to
     norm 1 as the scene clips a_max times it to a_max."""
-    v = action_command(actions)
+    return _clip_unit(action_command(actions))
+
+
+def _clip_unit(v: Tensor) -> Tensor:
+    """Vectors (..., 2) scaled down to norm 1 where they are longer."""
     norm = v.norm(dim=-1, keepdim=True)
     return v / torch.where(norm > 1, norm, torch.ones_like(norm))
 

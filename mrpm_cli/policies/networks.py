@@ -197,18 +197,18 @@ class TeamActors(nn.Module):
             raise ValueError(f"obs must be (P={P}, B, n_def={n}, obs_dim={self.obs_dim}), "
                              f"got {tuple(obs.shape)}")
         B, f = obs.shape[1], self.features
-        basis = None if f is None else f.basis(obs)  # once, for the inputs and the outputs
-        x = obs if f is None else f(obs, basis)
+        frame = None if f is None else f.frame(obs)  # once, for the inputs and the outputs
+        x = obs if f is None else f(obs, frame)
         x = x.permute(0, 2, 1, 3).reshape(P * n, B, x.shape[-1])  # (P*n_def, B, in)
         a = self.mlp(x, transformed=True).reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)
-        return a if f is None else f.actions_to_world(a, basis)  # (P, B, n_def, 5)
+        return a if f is None else f.actions_to_world(a, frame)  # (P, B, n_def, 5)
 
     def forward_team(self, obs: Tensor, team: int, logits: bool = False,
-                     transformed: bool = False, basis: Tensor | None = None) -> Tensor:
+                     transformed: bool = False, frame: Tensor | None = None) -> Tensor:
         """One team only: obs (B, n_def, obs_dim) -> world-frame actions (B, n_def, 5)
         (with ``logits``: the pre-sigmoid outputs, in the actor's own frame).
         ``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, features.out_dim),
-        e.g. computed once per update; with an ego frame ``basis`` = ``features.basis`` of
+        e.g. computed once per update; with an ego frame ``frame`` = ``features.frame`` of
         the raw observation must come with it."""
         n, f = self.n_def, self.features
         width = self.mlp.dims[0] if transformed else self.obs_dim
@@ -217,14 +217,14 @@ class TeamActors(nn.Module):
         if not 0 <= team < self.n_teams:
             raise IndexError(f"team {team} out of range for {self.n_teams} teams")
         if not transformed and f is not None:
-            basis = f.basis(obs)  # once, for the inputs and the outputs
-            obs = f(obs, basis)
-        elif transformed and f is not None and f.ego_frame and basis is None and not logits:
-            raise ValueError("an ego-frame actor on transformed inputs needs their basis")
+            frame = f.frame(obs)  # once, for the inputs and the outputs
+            obs = f(obs, frame)
+        elif transformed and f is not None and f.ego_frame and frame is None and not logits:
+            raise ValueError("an ego-frame actor on transformed inputs needs their frame")
         x = obs.transpose(0, 1).contiguous()  # (n_def, B, in)
         a = self.mlp(x, slice(team * n, (team + 1) * n), logits,
                      transformed=True).transpose(0, 1)  # (B, n_def, 5)
-        return a if logits or f is None else f.actions_to_world(a, basis)
+        return a if logits or f is None else f.actions_to_world(a, frame)
 
     # ---------------------------------------------------------------- flat vectors (DE)
     def flat(self) -> Tensor:
@@ -306,9 +306,9 @@ class Critics(nn.Module):
                    features=ObservationFeatures.from_config(scene, net, device))
 
     def forward(self, obs: Tensor, actions: Tensor, transformed: bool = False,
-                basis: Tensor | None = None, ego_actions: bool = False) -> Tensor:
+                frame: Tensor | None = None, ego_actions: bool = False) -> Tensor:
         """``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, out_dim); with an
-        ego frame ``basis`` = ``features.basis`` of the raw observation comes with it.
+        ego frame ``frame`` = ``features.frame`` of the raw observation comes with it.
         ``actions`` are world-frame; with an ego frame each defender's is turned into its
         own frame (``ego_actions``: the caller did that already)."""
         n = self.n_def
@@ -318,13 +318,13 @@ class Critics(nn.Module):
         B = obs.shape[0]
         f = self.features
         if not transformed and f is not None:
-            basis = f.basis(obs)  # once, for the observations and the actions
-            obs = f(obs, basis)
-        elif f is not None and f.ego_frame and basis is None:
-            raise ValueError("ego-frame critics on transformed inputs need their basis")
-        if basis is not None and not ego_actions:
-            actions = f.actions_to_ego(actions, basis if actions.dim() == 3
-                                       else basis.unsqueeze(0))
+            frame = f.frame(obs)  # once, for the observations and the actions
+            obs = f(obs, frame)
+        elif f is not None and f.ego_frame and frame is None:
+            raise ValueError("ego-frame critics on transformed inputs need their frame")
+        if frame is not None and not ego_actions:
+            actions = f.actions_to_ego(actions, frame if actions.dim() == 3
+                                       else frame.unsqueeze(0))
         o = obs.reshape(1, B, -1).expand(n, B, obs.shape[1] * obs.shape[2])
         if actions.shape == (B, n, ACT_DIM):
             a = actions.reshape(1, B, n * ACT_DIM).expand(n, B, n * ACT_DIM)
