@@ -45,6 +45,8 @@ net:
   polar_inputs: true    # and direction appended; without them an actor cannot even imitate greedy
   ego_frame: true       # not in the paper: inputs and actor commands in each defender's frame toward
                         # its nearest intruder; MADDPG then keeps an aim (docs/learners.md, The ego frame)
+  velocity_commands: false  # true: the ego command is a desired velocity (velocity control); on 2v3
+                        # it learned faster for 100 generations, then stalled lower (docs/learners.md)
 maddpg:
   gamma: 0.95
   lr_actor: 0.001       # the paper: 0.02
