@@ -91,7 +91,8 @@ class ObservationFeatures(nn.Module):
         ``ego_frame``. Constant for gradients."""
         if not self.ego_frame:
             return None
-        now = obs.detach().reshape(*obs.shape[:-1], 2, self.n_agents, BLOCK)[..., 1, self.n_def:, :]
+        current = obs.detach().reshape(*obs.shape[:-1], 2, self.n_agents, BLOCK)[..., 1, :, :]
+        now = current[..., self.n_def:, :]
         key = _intruder_key(now)
         nearest = key.argmin(-1, keepdim=True)  # (..., 1)
         rel = torch.gather(now[..., :2], -2, nearest.unsqueeze(-1).expand(*nearest.shape, 2))
@@ -102,13 +103,13 @@ class ObservationFeatures(nn.Module):
                            dtype=obs.dtype, device=obs.device).expand_as(rel))
         if self.velocity_gain is None:
             return axis
-        own_velocity = obs.detach().reshape(*obs.shape[:-1], 2, self.n_agents, BLOCK)[..., 1, 0, 2:4]
-        return torch.cat([axis, own_velocity], -1)
+        return torch.cat([axis, current[..., 0, 2:4]], -1)  # and the own velocity
 
     def actions_to_world(self, actions: Tensor, frame: Tensor | None) -> Tensor:
         """Ego-frame actions (..., 5) -> the scene's world-frame actions (identity without
         ``ego_frame``); ``frame`` (..., 2 or 4) broadcasts against ``actions[..., 0]``. With
-        velocity commands, the world-frame command is the velocity control toward it."""
+        velocity commands, the turned command is a desired velocity and the action flies the
+        velocity control toward it."""
         if frame is None:
             return actions
         command = _rotate(_command(actions), frame, +1)
