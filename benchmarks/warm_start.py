@@ -25,7 +25,7 @@ import math
 
 import torch
 
-from imitation import greedy_demonstrations, imitate
+from imitation import demonstrations, imitate
 from mrpm_cli.config import build_config
 from mrpm_cli.learners.trainer import Trainer
 from mrpm_cli.policies.features import ObservationFeatures
@@ -75,7 +75,7 @@ def main() -> None:
                                                 "train.method=maddpg", "train.test_every=10",
                                                 *args.sets])
     env = MRPE(cfg.scene, "cpu")
-    team, mse = imitate(cfg, True, True, *greedy_demonstrations(cfg, env, 1500), 8000, 0,
+    team, mse = imitate(cfg, True, True, *demonstrations(cfg, env, "greedy", 1500), 8000, 0,
                         ego=cfg.net.ego_frame)
     trainer = Trainer(cfg, torch.device("cpu"))
     trainer.pg.actor.load_flat(team.flat())
