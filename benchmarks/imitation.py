@@ -94,8 +94,9 @@ def main() -> None:
     held_out = rng.eval_seeds(0, 0, args.eval_episodes)
     print(f"# {args.case}, preset {args.preset} (layers {cfg.net.layers}, width "
           f"{cfg.net.actor_width}, rel_pos_scale {cfg.net.rel_pos_scale}, velocity_commands "
-          f"{cfg.net.velocity_commands}), {len(states)} {args.teacher} defender steps from {args.episodes} training episodes, {args.steps} Adam "
-          f"steps, {args.eval_episodes} held-out episodes, {args.threads} thread(s)")
+          f"{cfg.net.velocity_commands}), {len(states)} {args.teacher} defender steps from "
+          f"{args.episodes} training episodes, {args.steps} Adam steps, {args.eval_episodes} "
+          f"held-out episodes, {args.threads} thread(s)")
     print("| inputs | final MSE | SR | damaged intruders | surviving defenders | fit s |")
     print("|---|---|---|---|---|---|")
     for name in rows:

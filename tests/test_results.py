@@ -8,7 +8,8 @@ import torch
 
 from mrpm_cli.runs.training import best_team_policy, load_run_config
 
-RUNS = sorted(p.parent for p in (Path(__file__).parent.parent / "results").glob("*/runs/*/result.json"))
+RESULTS = Path(__file__).parent.parent / "results"
+RUNS = sorted(p.parent for p in RESULTS.glob("*/runs/*/result.json"))
 
 
 @pytest.mark.parametrize("run", RUNS, ids=[r.name for r in RUNS])
