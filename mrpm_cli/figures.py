@@ -288,36 +288,34 @@ def _event(trace: EpisodeTrace, i: int) -> str | None:
     return "arrived" if trace.arrived[i - nd] else "intercepted"
 
 
-def _legend(ax, trace: EpisodeTrace) -> None:
+def _legend(ax, traces: list[EpisodeTrace]) -> None:
+    """One legend, right of ``ax``, for the markers that occur in any of ``traces``."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    colours = _colours(trace)
-    nd = trace.n_def
+    colours = _colours(traces[0])
+    nd = traces[0].n_def
     handles = [Line2D([], [], color=colours[0], lw=2, label="defender path"),
                Line2D([], [], color=colours[-1], lw=2, label="intruder path"),
                Line2D([], [], ls="", marker="o", mfc="white", mec="0.2", label="start"),
                Patch(facecolor="#c9e7c4", edgecolor="#3a8a3a", label="protected region")]
-    present = {_event(trace, i) for i in range(len(colours))} - {None}
+    present = {_event(t, i) for t in traces for i in range(len(colours))} - {None}
     handles += [Line2D([], [], ls="", marker=mk, ms=np.sqrt(s), mfc=fc, mec=ec, label=lab)
                 for key, (mk, s, fc, ec, lab) in _EVENTS.items() if key in present]
-    if not trace.finished[:nd].all():
+    if any(not t.finished[:nd].all() for t in traces):
         handles.append(Line2D([], [], ls="", marker="o", ms=6, mfc=colours[0], mec="black",
                               label="defender at the end"))
-    if not trace.finished[nd:].all():
+    if any(not t.finished[nd:].all() for t in traces):
         handles.append(Line2D([], [], ls="", marker="o", ms=6, mfc=colours[-1], mec="black",
                               label="intruder at the time limit"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False,
               fontsize=9)
 
 
-def plot_episode(trace: EpisodeTrace, scene_cfg: SceneConfig, out: Path, title: str = "") -> Path:
-    """Trajectories of one episode (paper Figs. 8-9): the region, every agent's path from
-    its start marker to how it ended; the caption gives the outcome. Writes ``out``."""
-    plt = _pyplot()
+def _draw_episode(ax, trace: EpisodeTrace, scene_cfg: SceneConfig) -> None:
+    """Every agent's path on ``ax``, from its start marker to how it ended."""
     from matplotlib.patheffects import withStroke
 
-    fig, ax = plt.subplots(figsize=(7.6, 5.8))
     _arena(ax, scene_cfg)
     colours, ends, nd = _colours(trace), trace.end_index, trace.n_def
     for i, colour in enumerate(colours):
@@ -333,8 +331,37 @@ def plot_episode(trace: EpisodeTrace, scene_cfg: SceneConfig, out: Path, title: 
             ax.scatter(*path[-1], marker=mk, s=s, facecolor=fc, edgecolor=ec, lw=0.8, zorder=4)
         else:
             ax.scatter(*path[-1], s=30, facecolor=colour, edgecolor="black", lw=0.6, zorder=4)
-    _legend(ax, trace)
+
+
+def plot_episode(trace: EpisodeTrace, scene_cfg: SceneConfig, out: Path, title: str = "") -> Path:
+    """Trajectories of one episode (paper Figs. 8-9): the region, every agent's path from
+    its start marker to how it ended; the caption gives the outcome. Writes ``out``."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.6, 5.8))
+    _draw_episode(ax, trace, scene_cfg)
+    _legend(ax, [trace])
     ax.set_title("\n".join(t for t in (title, trace.caption()) if t), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def plot_episodes(traces: list[EpisodeTrace], names: list[str], scene_cfg: SceneConfig,
+                  out: Path, title: str = "", columns: int = 3) -> Path:
+    """The same episode played by several teams, one panel each (like the paper's Figs.
+    8-9, one panel per method), under one legend; each panel's title gives its outcome."""
+    plt = _pyplot()
+    n = len(traces)
+    cols = min(n, columns)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.3 * cols + 2.2, 4.5 * rows), squeeze=False)
+    for ax, trace, name in zip(axes.flat, traces, names):
+        _draw_episode(ax, trace, scene_cfg)
+        ax.set_title(f"{name}\n{trace.caption()}", fontsize=8.5)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    _legend(axes[0, cols - 1], traces)
+    if title:
+        fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     return _save(fig, out)
 
@@ -360,7 +387,7 @@ def animate_episode(trace: EpisodeTrace, scene_cfg: SceneConfig, out: Path, titl
         mark = ax.scatter(*trace.pos[ends[i], i], marker=mk, s=s, facecolor=fc, edgecolor=ec,
                           lw=0.8, zorder=4, animated=True)
         moving.append((line, head, mark))
-    _legend(ax, trace)
+    _legend(ax, [trace])
     clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
                     animated=True)
     ax.set_title("\n".join(t for t in (title, trace.caption()) if t), fontsize=9)

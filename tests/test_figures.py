@@ -93,6 +93,44 @@ def test_replay_baseline_is_evaluate_episode(tmp_path, monkeypatch, capsys):
         assert float(f["completion_time"][1]) == pytest.approx(report["completion_time"], abs=1e-3)
 
 
+def test_replay_several_teams_share_one_episode(run_dir, tmp_path, monkeypatch, capsys):
+    """Runs and baselines in one figure: each panel is the episode that team plays alone."""
+    monkeypatch.setenv("MRPM_RUNS_DIR", str(tmp_path / "runs"))
+    code, out, err = run(["replay", str(run_dir), "--baseline", "greedy,assign", "--episode",
+                          "2", "--json"], capsys)
+    assert code == 0, err
+    report = json.loads(out)
+    png = tmp_path / "runs" / "replay-2v3-ep2.png"
+    assert report["figure"] == str(png) and report["gif"] is None and starts_with(png, PNG)
+    assert [p["name"] for p in report["panels"]] == ["run", "greedy", "assign"]
+    alone = []
+    for argv in ([str(run_dir)], ["--baseline", "greedy", "--case", "2v3"],
+                 ["--baseline", "assign", "--case", "2v3"]):
+        code, out, err = run(["replay", *argv, "--episode", "2", "--json",
+                              "--out", str(tmp_path / "one.png")], capsys)
+        assert code == 0, err
+        alone.append(json.loads(out)["panels"][0])
+    assert report["panels"] == alone
+    code, out, err = run(["replay", str(run_dir), "--baseline", "greedy", "--episode", "2"],
+                         capsys)
+    lines = err.splitlines()
+    assert code == 0 and out == "" and len(lines) == 3
+    assert lines[0].startswith("run: ") and lines[1].startswith("greedy: ")
+    assert lines[2] == f"figure written to {png}"
+
+
+def test_replay_runs_must_share_a_scene(run_dir, tmp_path, capsys):
+    other = tmp_path / "other"
+    shutil.copytree(run_dir, other)
+    text = (other / "config.yaml").read_text()
+    assert "d_col: 2.0" in text
+    (other / "config.yaml").write_text(text.replace("d_col: 2.0", "d_col: 3.0"))
+    code, _, err = run(["replay", str(run_dir), str(other), "--out", str(tmp_path / "x.png")],
+                       capsys)
+    assert code == 2 and "must share one scene" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_find_runs_errors(tmp_path):
     with pytest.raises(ConfigError, match="does not exist"):
         find_runs([tmp_path / "missing"])
@@ -105,8 +143,9 @@ def test_find_runs_errors(tmp_path):
     (["plot", "{tmp}"], "holds no training run"),
     (["plot", "{run}", "--by", "colour"], "unknown grouping 'colour'"),
     (["plot", "{run}", "--x", "time"], "unknown x axis 'time'"),
-    (["replay"], "give either a RUN folder or --baseline"),
-    (["replay", "{run}", "--baseline", "greedy"], "give either a RUN folder or --baseline"),
+    (["replay"], "give a RUN folder or --baseline"),
+    (["replay", "{run}", "--baseline", "greedy,nope"], "unknown baseline 'nope'"),
+    (["replay", "{run}", "--baseline", "greedy", "--gif"], "--gif animates one team"),
     (["replay", "--baseline", "nope"], "unknown baseline 'nope'"),
     (["replay", "--baseline", "greedy", "--episode", "-1"], "--episode must be in"),
     (["replay", "{tmp}/missing"], "does not exist"),

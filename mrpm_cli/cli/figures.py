@@ -43,63 +43,89 @@ def plot(
 
 
 def replay(
-    run: Annotated[Optional[Path], typer.Argument(metavar="[RUN]", help="A training run folder: replay its best team x* (noise-free).")] = None,
-    baseline: Annotated[Optional[str], typer.Option("--baseline", help=f"Scripted defenders instead of a run: {', '.join(SCRIPTED)}.")] = None,
+    runs: Annotated[Optional[list[Path]], typer.Argument(metavar="[RUN...]", help="Training run folders: replay each one's best team x* (noise-free).")] = None,
+    baselines: Annotated[Optional[str], typer.Option("--baseline", metavar="NAME[,NAME...]", help=f"Scripted defenders too, or instead of runs: {', '.join(SCRIPTED)}.")] = None,
     case: Case = None,
     preset: Preset = None,
     overrides: Set = None,
     episode: Annotated[int, typer.Option("--episode", metavar="K", help="Evaluation episode K (the same episode K as `mrpm evaluate` plays).")] = 0,
     seed: Seed = 0,
     out: FigureOut = None,
-    gif: Annotated[bool, typer.Option("--gif", help="Also write an animation, the figure's name with .gif.")] = False,
+    gif: Annotated[bool, typer.Option("--gif", help="Also write an animation, the figure's name with .gif (one team only).")] = False,
     device: Device = "cpu",
     threads: Threads = None,
     as_json: Json = False,
 ) -> None:
     """Play one held-out evaluation episode with a run's best team or scripted defenders
     and draw it like the paper's Figs. 8-9: every path, interceptions, arrivals, damaged
-    defenders. Default --out: RUN/replay-ep<K>.png, or runs/replay-<baseline>-<case>-ep<K>.png."""
+    defenders. Several runs and baselines play the same episode, one panel each, in one
+    figure (the runs must share one scene; baselines then play in it). Default --out:
+    RUN/replay-ep<K>.png for one run, else runs/replay-<baseline or case>-ep<K>.png."""
     from .. import rng
-    from ..figures import animate_episode, episode_trace, plot_episode
+    from ..figures import animate_episode, episode_trace, plot_episode, plot_episodes
     from ..policies.scripted import make_scripted
     from ..runs.folder import runs_dir
     from ..runs.training import best_team_policy
     from ..scene import MRPE
     from ..scene.rollout import play
 
-    if (run is None) == (baseline is None):
-        raise ConfigError("give either a RUN folder or --baseline NAME")
+    runs = list(runs or [])
+    names = [b.strip() for b in baselines.split(",")] if baselines is not None else []
+    if not runs and not names:
+        raise ConfigError("give a RUN folder or --baseline NAME")
+    for name in names:
+        if name not in SCRIPTED:
+            raise ConfigError(f"unknown baseline '{name}' (known: {', '.join(SCRIPTED)})")
+    if gif and len(runs) + len(names) > 1:
+        raise ConfigError("--gif animates one team: give one RUN or one --baseline")
     if not 0 <= episode < 1 << 32:
         raise ConfigError(f"--episode must be in 0..{(1 << 32) - 1}, not {episode}")
-    suffix = f"-ep{episode}" + (f"-s{seed}" if seed else "")
-    if run is not None:
-        if case is not None or preset is not None:
-            raise ConfigError("a RUN is replayed in its own scene: --case and --preset do "
-                              "not apply (use --set to change a field)")
+    if runs and (case is not None or preset is not None):
+        raise ConfigError("a RUN is replayed in its own scene: --case and --preset do "
+                          "not apply (use --set to change a field)")
+    dev = setup_compute(device, threads or 1)
+    teams = []  # (name, policy)
+    cfg = None
+    for run in runs:
         if not run.is_dir():
             raise ConfigError(f"{run} does not exist")
-        dev = setup_compute(device, threads or 1)
-        cfg, policy = best_team_policy(run, dev, overrides or ())
-        name, target = run.name, out or run / f"replay{suffix}.png"
+        run_cfg, policy = best_team_policy(run, dev, overrides or ())
+        if cfg is not None and run_cfg.scene != cfg.scene:
+            raise ConfigError(f"{run} has another scene than {runs[0]}: runs replayed "
+                              f"together must share one scene")
+        cfg = cfg or run_cfg
+        teams.append((run.name, policy))
+    cfg = cfg or load_config(preset, case, overrides)
+    teams += [(name, make_scripted(name, cfg.scene)) for name in names]
+    suffix = f"-ep{episode}" + (f"-s{seed}" if seed else "")
+    if out is not None:
+        target = out
+    elif len(teams) == 1 and runs:
+        target = runs[0] / f"replay{suffix}.png"
+    elif len(teams) == 1:
+        target = runs_dir() / f"replay-{names[0]}-{cfg.scene.case}{suffix}.png"
     else:
-        if baseline not in SCRIPTED:
-            raise ConfigError(f"unknown baseline '{baseline}' (known: {', '.join(SCRIPTED)})")
-        cfg = load_config(preset, case, overrides)
-        dev = setup_compute(device, threads or 1)
-        policy = make_scripted(baseline, cfg.scene)
-        name = baseline
-        target = out or runs_dir() / f"replay-{baseline}-{cfg.scene.case}{suffix}.png"
+        target = runs_dir() / f"replay-{cfg.scene.case}{suffix}.png"
     env = MRPE(cfg.scene, dev)
-    results = play(env, policy, rng.eval_seeds(seed, episode, 1, dev), cfg.reward, record=True)
-    trace = episode_trace(results)
-    title = f"{name} on {cfg.scene.case}, evaluation episode {episode} (seed {seed})"
-    figure = plot_episode(trace, cfg.scene, target, title)
-    animation = (animate_episode(trace, cfg.scene, target.with_suffix(".gif"), title)
-                 if gif else None)
-    if as_json:
-        emit_json({"figure": str(figure), "gif": str(animation) if animation else None,
-                   **trace.outcome()})
+    seeds = rng.eval_seeds(seed, episode, 1, dev)
+    traces = [episode_trace(play(env, policy, seeds, cfg.reward, record=True))
+              for _, policy in teams]
+    title = f"{cfg.scene.case}, evaluation episode {episode} (seed {seed})"
+    if len(teams) == 1:
+        figure = plot_episode(traces[0], cfg.scene, target, f"{teams[0][0]} on {title}")
     else:
-        stderr.print(f"{trace.caption().replace('$', '')}\nfigure written to {figure}"
-                     + (f"\nanimation written to {animation}" if animation else ""),
-                     highlight=False)
+        figure = plot_episodes(traces, [name for name, _ in teams], cfg.scene, target, title)
+    animation = (animate_episode(traces[0], cfg.scene, target.with_suffix(".gif"),
+                                 f"{teams[0][0]} on {title}") if gif else None)
+    panels = [{"name": name, **trace.outcome()} for (name, _), trace in zip(teams, traces)]
+    if as_json:
+        single = panels[0] if len(panels) == 1 else {}
+        emit_json({"figure": str(figure), "gif": str(animation) if animation else None,
+                   **{k: v for k, v in single.items() if k != "name"}, "panels": panels})
+    else:
+        lines = [f"{name}: {trace.caption().replace('$', '')}"
+                 for (name, _), trace in zip(teams, traces)]
+        lines.append(f"figure written to {figure}")
+        if animation:
+            lines.append(f"animation written to {animation}")
+        stderr.print("\n".join(lines), highlight=False, soft_wrap=True)
