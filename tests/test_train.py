@@ -1,5 +1,6 @@
 """`mrpm train`: run folders, resume, determinism, bad checkpoints."""
 
+import json
 import os
 import signal
 import subprocess
@@ -49,6 +50,15 @@ def test_every_method_writes_a_run_folder(method, tmp_path, capsys):
     if method == "de":
         assert cols["grad_updates"].tolist() == [0, 0]
     assert "method: " + method in (run / "config.yaml").read_text()
+
+
+def test_json_before_the_first_test_is_strict_json(tmp_path, capsys):
+    """One generation of the smoke preset (tests every 2): no test SR yet, printed as null."""
+    code, out, err = train(["--method", "de", "--generations", "1", "--out",
+                            str(tmp_path / "run"), "--json"], capsys)
+    assert code == 0, err
+    report = json.loads(out, parse_constant=lambda name: pytest.fail(f"{name} in JSON"))
+    assert report["generations"] == 1 and report["best_test_success_rate"] is None
 
 
 def test_default_run_folder_name(tmp_path, capsys, monkeypatch):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -10,6 +9,7 @@ import typer
 
 from ..config import load_config  # noqa: F401  (re-exported for the commands)
 from ..device import resolve_device, set_threads
+from ..runs.folder import json_text
 
 Case = Annotated[Optional[str], typer.Option("--case", metavar="NvM", help="Team sizes NvM, e.g. 2v3 or 3v5 (overrides the preset's).")]
 Preset = Annotated[Optional[str], typer.Option("--preset", metavar="NAME|PATH", help="Preset name in presets/ (2v3, 3v5, paper, smoke) or a path to a YAML file. Default: the case's preset if one exists, else 2v3.")]
@@ -28,4 +28,4 @@ def setup_compute(device: str, threads: int | None):
 
 
 def emit_json(obj) -> None:
-    typer.echo(json.dumps(obj, indent=None, allow_nan=False))
+    typer.echo(json_text(obj))

@@ -16,7 +16,7 @@ from pathlib import Path
 from ..config import Config, ConfigError, load_config
 from ..evaluation import evaluate_into
 from ..policies.scripted import SCRIPTED, make_scripted
-from ..runs.folder import write_text_atomic
+from ..runs.folder import json_text, write_text_atomic
 
 RESULT = "result.json"
 
@@ -106,5 +106,5 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) ->
     result["eval"] = evaluate_into(folder, cfg, make_policy, job.name, job.episodes,
                                    job.eval_seed, dev, quiet=True)
     result["seconds"] = round(time.perf_counter() - t0, 3)
-    write_text_atomic(folder / RESULT, json.dumps(result, indent=1))
+    write_text_atomic(folder / RESULT, json_text(result, indent=1))
     return result

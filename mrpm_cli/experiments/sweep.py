@@ -8,29 +8,16 @@ jobs and resumes the others.
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import yaml
 
 from ..config import ConfigError
 from ..progress import progress_bar, stderr
-from ..runs.folder import write_text_atomic
+from ..runs.folder import json_text, write_text_atomic
 from .executors import run_jobs
 from .jobs import Job, job_folder
 from .tables import csv_text, markdown, row_label, table_rows
-
-
-def _finite(obj):
-    """JSON-safe copy: NaN and infinities become None."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: str = "local",
@@ -61,17 +48,16 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
     summary = {"sweep": str(sweep_dir), "rows": rows, "jobs": len(jobs),
                "failed": [f["name"] for f in failed]}
     if not tables:
-        return _finite(summary)
+        return summary
     episodes = jobs[0].episodes if jobs else 0
     write_text_atomic(sweep_dir / "table.md", markdown(rows, episodes))
     write_text_atomic(sweep_dir / "table.csv", csv_text(rows))
     figures = learning_curves(jobs, sweep_dir, by)
     results.sort(key=lambda r: r["name"])
     write_text_atomic(sweep_dir / "results.json",
-                      json.dumps(_finite({"spec": spec, "results": results,
-                                          "failed": failed}), indent=1))
-    return _finite({**summary, "table_md": str(sweep_dir / "table.md"),
-                    "table_csv": str(sweep_dir / "table.csv"), "figures": figures})
+                      json_text({"spec": spec, "results": results, "failed": failed}, indent=1))
+    return {**summary, "table_md": str(sweep_dir / "table.md"),
+            "table_csv": str(sweep_dir / "table.csv"), "figures": figures}
 
 
 def check_sweep_folder(sweep_dir: Path) -> None:
