@@ -1,8 +1,8 @@
 # Case 2 of the paper: 3 defenders against 5 intruders. Scene and rewards as SPEC.md but for
 # the interception value (sv_intercept, below). Learner values: a laptop budget (under an
 # hour on a 2-core machine), chosen in the trials of docs/learners.md. At this budget MRPM
-# beats greedy on 2v3 (SR 56 %) but not assign (92 %), and trails both on 3v5
-# (docs/learners.md, Status).
+# beats greedy on 3v5 (SR 6.6 % against 5.1 %, one seed) but is far below assign (94 %)
+# (docs/learners.md, Longer credit).
 scene:
   n_def: 3
   n_int: 5
@@ -45,8 +45,8 @@ net:
   polar_inputs: true    # and direction appended; without them an actor cannot even imitate greedy
   ego_frame: true       # not in the paper: inputs and actor commands in each defender's frame toward
                         # its nearest intruder; MADDPG then keeps an aim (docs/learners.md, The ego frame)
-  velocity_commands: false  # true: the ego command is a desired velocity (velocity control); on 2v3
-                        # it learned faster for 100 generations, then stalled lower (docs/learners.md)
+  velocity_commands: true  # not in the paper: the ego command is a desired velocity (velocity
+                        # control); SR 1.70 -> 6.58 % on 3v5 at 200 generations (docs/learners.md)
 maddpg:
   gamma: 0.95
   lr_actor: 0.001       # the paper: 0.02
@@ -58,7 +58,7 @@ maddpg:
   updates_per_generation: 400  # updates, not episodes, limit learning here (docs/learners.md)
   episodes_per_generation: 4
   warmup: 2000
-  n_step: 1             # the paper's one-step target; 5 helped on 2v3 but is not yet tried here
+  n_step: 1             # the paper's one-step target; 5 helped on 2v3 but not on 3v5 (docs/learners.md)
 de:
   population: 10
   f_s: 0.48
