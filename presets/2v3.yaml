@@ -1,8 +1,8 @@
 # Case 1 of the paper: 2 defenders against 3 intruders. Scene and rewards as SPEC.md but for
 # the interception value (sv_intercept, below). Learner values: a laptop budget (under an
 # hour on a 2-core machine), chosen in the trials of docs/learners.md. At this budget MRPM
-# beats greedy on 2v3 (SR 56 %) but not assign (92 %), and trails both on 3v5
-# (docs/learners.md, Status).
+# beats greedy on 2v3 (SR 56 %, three seeds) but not assign (92 %) (docs/learners.md,
+# Status).
 scene:
   n_def: 2
   n_int: 3
