@@ -43,7 +43,7 @@ def plot(
 
 
 def replay(
-    runs: Annotated[Optional[list[Path]], typer.Argument(metavar="[RUN...]", help="Training run folders: replay each one's best team x* (noise-free).")] = None,
+    runs: Annotated[Optional[list[Path]], typer.Argument(metavar="RUN", help="Training run folders: replay each one's best team x* (noise-free).")] = None,
     baselines: Annotated[Optional[str], typer.Option("--baseline", metavar="NAME[,NAME...]", help=f"Scripted defenders too, or instead of runs: {', '.join(SCRIPTED)}.")] = None,
     case: Case = None,
     preset: Preset = None,
