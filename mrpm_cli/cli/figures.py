@@ -117,11 +117,11 @@ def replay(
         figure = plot_episodes(traces, [name for name, _ in teams], cfg.scene, target, title)
     animation = (animate_episode(traces[0], cfg.scene, target.with_suffix(".gif"),
                                  f"{teams[0][0]} on {title}") if gif else None)
-    panels = [{"name": name, **trace.outcome()} for (name, _), trace in zip(teams, traces)]
     if as_json:
-        single = panels[0] if len(panels) == 1 else {}
+        panels = [{"name": name, **t.outcome()} for (name, _), t in zip(teams, traces)]
+        single = traces[0].outcome() if len(traces) == 1 else {}
         emit_json({"figure": str(figure), "gif": str(animation) if animation else None,
-                   **{k: v for k, v in single.items() if k != "name"}, "panels": panels})
+                   **single, "panels": panels})
     else:
         lines = [f"{name}: {trace.caption().replace('$', '')}"
                  for (name, _), trace in zip(teams, traces)]
