@@ -1,8 +1,8 @@
 # Case 2 of the paper: 3 defenders against 5 intruders. Scene and rewards as SPEC.md but for
 # the interception value (sv_intercept, below). Learner values: a laptop budget (under an
 # hour on a 2-core machine), chosen in the trials of docs/learners.md. At this budget MRPM
-# beats greedy on 3v5 (SR 6.6 % against 5.1 %, one seed) but is far below assign (94 %)
-# (docs/learners.md, Longer credit).
+# is level with greedy on 3v5 (SR 5.9 +- 1.6 % over three seeds against 5.2 %) and far
+# below assign (94 %) (docs/results.md).
 scene:
   n_def: 3
   n_int: 5
