@@ -192,6 +192,9 @@ class TrainConfig:
     method: str = "mrpm"  # mrpm | mrpm-we | maddpg | de
     generations: int = 3_500_000  # the paper's; tuned presets give a laptop budget
     max_env_steps: int = 0  # stop early once this many scene steps were played (0: no cap)
+    # MADDPG alone also plays the 2 n_p K episodes the population plays in MRPM (with x_PG and
+    # noise), so all gradient methods see equal environment steps per generation
+    equal_episodes: bool = True
     episodes_per_team: int = 1  # K episodes per team and generation (paper: 1)
     sync_every: int = 1  # generations between x_PG / x_e insertions into the population
     test_every: int = 10  # generations between tests of the best team (paper: 10)

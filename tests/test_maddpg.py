@@ -99,3 +99,30 @@ def test_prepared_chunks_give_the_same_steps_as_one_by_one(monkeypatch):
         runs.append((trainer.pg.updates(7, g), [p.clone() for p in trainer.pg.critics.parameters()]))
     assert runs[0][0] == runs[1][0]
     assert all(torch.equal(p, q) for p, q in zip(runs[0][1], runs[1][1]))
+
+
+
+def _episodes_played(monkeypatch, method: str, *sets: str) -> int:
+    """How many training episodes one generation of ``method`` plays in its scene batch
+    (smoke preset: n_p = 4, K = 2, 3 exploration episodes)."""
+    import mrpm_cli.learners.trainer as trainer_module
+
+    cfg = build_config("smoke", overrides=[f"train.method={method}", "train.episodes_per_team=2",
+                                           "maddpg.episodes_per_generation=3", *sets])
+    seen = []
+    real_play = trainer_module.play
+    monkeypatch.setattr(trainer_module, "play", lambda env, policy, seeds, *a, **k: seen.append(
+        len(seeds)) or real_play(env, policy, seeds, *a, **k))
+    trainer = Trainer(cfg, torch.device("cpu"))
+    trainer.step()
+    assert trainer.env_steps >= seen[0]  # every episode played at least one step
+    return seen[0]
+
+
+def test_maddpg_alone_plays_as_many_episodes_as_mrpm(monkeypatch):
+    # MRPM: 2 n_p K = 16 parent and trial episodes + 3 of x_PG; MADDPG plays all 19 with x_PG
+    assert _episodes_played(monkeypatch, "mrpm") == 19
+    assert _episodes_played(monkeypatch, "mrpm-we") == 19
+    assert _episodes_played(monkeypatch, "maddpg") == 19
+    assert _episodes_played(monkeypatch, "maddpg", "train.equal_episodes=false") == 3
+    assert _episodes_played(monkeypatch, "de") == 16

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -150,3 +151,17 @@ def test_out_that_is_not_a_sweep_folder(tmp_path, capsys):
     code, _, err = run(["ablate", "--rewards", "u", "--seeds", "1", "--out",
                         str(tmp_path / "mine"), *FAST], capsys)
     assert code == 2 and "not a sweep folder" in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_edited_preset_is_not_reused(tmp_path, capsys):
+    """A finished run whose config no longer matches the preset is not taken as done."""
+    preset = tmp_path / "mine.yaml"
+    preset.write_text((Path(__file__).parent.parent / "presets" / "smoke.yaml").read_text())
+    argv = ["compare", "--case", "2v3", "--methods", "de,greedy", "--seeds", "1", "--out",
+            str(tmp_path / "s"), "--json", "--preset", str(preset), *FAST[2:]]
+    code, _, err = run(argv, capsys)
+    assert code == 0, err
+    preset.write_text(preset.read_text().replace("population: 4", "population: 5"))
+    code, out, err = run(argv, capsys)
+    assert code == 1  # the sweep ran, but that job failed
+    assert "2v3-de-full-s0" in err and "other settings" in err

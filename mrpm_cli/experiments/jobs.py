@@ -63,13 +63,22 @@ def job_folder(sweep_dir: Path, job: Job) -> Path:
 
 
 def finished_result(sweep_dir: Path, job: Job) -> dict | None:
-    """The stored result of ``job`` if it already ran to the end with these settings."""
-    path = job_folder(sweep_dir, job) / RESULT
+    """The stored result of ``job`` if it already ran to the end with these settings: the
+    same job and the same resolved config (so an edited preset is not silently reused)."""
+    from ..runs.training import load_run_config
+
+    folder = job_folder(sweep_dir, job)
     try:
-        result = json.loads(path.read_text())
+        result = json.loads((folder / RESULT).read_text())
     except (OSError, ValueError):
         return None
-    return result if result.get("job") == job.to_dict() else None
+    if result.get("job") != job.to_dict():
+        return None
+    try:
+        same = load_run_config(folder).to_dict() == job.config().to_dict()
+    except ConfigError:
+        return None
+    return result if same else None
 
 
 def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) -> dict:

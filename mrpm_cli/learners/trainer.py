@@ -13,9 +13,12 @@ A generation, for the population methods:
    second-worst team; x_PG replaces the worst (MRPM-we: x_PG only).
 5. DE mutation and crossover make the next trials (Eqs. 7-8).
 
-MADDPG alone runs steps 1 (x_PG's episodes only) and 3; DE alone steps 1, 2 and 5.
-Environment steps count every scene step of training episodes (tests excluded), for every
-method alike, so methods compare at equal budgets.
+MADDPG alone runs steps 1 (x_PG's episodes only) and 3; DE alone steps 1, 2 and 5. With
+``train.equal_episodes`` (the default) MADDPG's x_PG plays, besides its own exploration
+episodes, as many as the population plays in MRPM, so MADDPG, MRPM-we and MRPM get equal
+environment steps as well as equal gradient updates per generation; DE plays the
+population's 2 n_p K without x_PG's. Environment steps count every scene step of training
+episodes (tests excluded), for every method alike.
 """
 
 from __future__ import annotations
@@ -62,6 +65,11 @@ class Trainer:
             self.pop = self.pop_actors.flat()[: self.P].clone()
             self.trial = de.ask(self.pop, self.gen, self.de_params)
             self.pop_actors.load_flat(torch.cat([self.pop, self.trial]))
+        # x_PG's exploration episodes per generation; MADDPG alone, with train.equal_episodes,
+        # also plays the 2 P K episodes that MRPM's parents and trials play
+        self.pg_episodes = cfg.maddpg.episodes_per_generation if self.uses_pg else 0
+        if self.method == "maddpg" and cfg.train.equal_episodes:
+            self.pg_episodes += 2 * cfg.de.population * cfg.train.episodes_per_team
         if self.uses_pg:
             self.pg = MADDPG(cfg.scene, cfg.net, cfg.maddpg, device, self.gen)
         self.generation = 0
@@ -79,7 +87,7 @@ class Trainer:
         t0 = time.perf_counter()
         cfg, g, K, P = self.cfg, self.generation, self.cfg.train.episodes_per_team, self.P
         n_pop = 2 * P * K
-        n_pg = cfg.maddpg.episodes_per_generation if self.uses_pg else 0
+        n_pg = self.pg_episodes
         fresh = rng.train_seeds(cfg.train.seed, g * (P * K + n_pg), P * K + n_pg, self.device)
         seeds = torch.cat([fresh[: P * K].repeat(2), fresh[P * K:]])  # trial i = parent i's
 
