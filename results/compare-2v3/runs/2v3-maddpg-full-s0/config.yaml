@@ -41,6 +41,7 @@ net:
   sort_intruders: true
   polar_inputs: true
   ego_frame: true
+  velocity_commands: false
 maddpg:
   gamma: 0.95
   lr_actor: 0.001
@@ -63,7 +64,7 @@ train:
   method: maddpg
   generations: 300
   max_env_steps: 0
-  equal_episodes: false
+  equal_episodes: true
   episodes_per_team: 1
   sync_every: 1
   test_every: 10
