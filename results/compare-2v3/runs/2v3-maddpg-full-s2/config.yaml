@@ -64,7 +64,7 @@ train:
   method: maddpg
   generations: 300
   max_env_steps: 0
-  equal_episodes: false
+  equal_episodes: true
   episodes_per_team: 1
   sync_every: 1
   test_every: 10
