@@ -101,7 +101,6 @@ def test_prepared_chunks_give_the_same_steps_as_one_by_one(monkeypatch):
     assert all(torch.equal(p, q) for p, q in zip(runs[0][1], runs[1][1]))
 
 
-
 def _episodes_played(monkeypatch, method: str, *sets: str) -> int:
     """How many training episodes one generation of ``method`` plays in its scene batch
     (smoke preset: n_p = 4, K = 2, 3 exploration episodes)."""
