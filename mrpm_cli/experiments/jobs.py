@@ -62,11 +62,16 @@ def job_folder(sweep_dir: Path, job: Job) -> Path:
     return sweep_dir / "runs" / job.name
 
 
+def _holds_config(folder: Path, cfg: Config) -> bool:
+    """Whether the run folder's resolved ``config.yaml`` is ``cfg``."""
+    from ..runs.training import load_run_config
+
+    return load_run_config(folder).to_dict() == cfg.to_dict()
+
+
 def finished_result(sweep_dir: Path, job: Job) -> dict | None:
     """The stored result of ``job`` if it already ran to the end with these settings: the
     same job and the same resolved config (so an edited preset is not silently reused)."""
-    from ..runs.training import load_run_config
-
     folder = job_folder(sweep_dir, job)
     try:
         result = json.loads((folder / RESULT).read_text())
@@ -75,10 +80,9 @@ def finished_result(sweep_dir: Path, job: Job) -> dict | None:
     if result.get("job") != job.to_dict():
         return None
     try:
-        same = load_run_config(folder).to_dict() == job.config().to_dict()
+        return result if _holds_config(folder, job.config()) else None
     except ConfigError:
         return None
-    return result if same else None
 
 
 def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) -> dict:
@@ -86,7 +90,7 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) ->
     result, also written to ``result.json`` in the job's folder."""
     from ..device import resolve_device, set_threads
     from ..runs.folder import prepare_run_folder
-    from ..runs.training import best_team_policy, load_run_config, start_run, train
+    from ..runs.training import best_team_policy, start_run, train
 
     done = finished_result(sweep_dir, job)
     if done is not None:
@@ -102,7 +106,7 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) ->
         make_policy = lambda env: make_scripted(job.method, cfg.scene)  # noqa: E731
     else:
         if (folder / "config.yaml").is_file():
-            if load_run_config(folder).to_dict() != cfg.to_dict():
+            if not _holds_config(folder, cfg):
                 raise ConfigError(f"{folder} holds a run with other settings; remove it or "
                                   f"choose another --out")
             resume = True
