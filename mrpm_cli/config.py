@@ -130,6 +130,9 @@ class NetConfig:
     # With ego_frame: the actor's command is a velocity (in units of def_v_max), flown by
     # velocity control at full acceleration, instead of an acceleration. Off is the paper's.
     velocity_commands: bool = False
+    # Per intruder, every defender's predicted intercept time and the intruder's arrival
+    # time appended to the inputs (policies/features.py). Off is the paper's input.
+    intercept_inputs: bool = False
 
     def validate(self) -> None:
         _require(self.layers >= 2, "net.layers must be at least 2")

@@ -68,7 +68,8 @@ def test_sorted_actor_ignores_the_order_of_intruder_slots():
 
 
 @pytest.mark.parametrize("options", [dict(rel_pos_scale=30.0),
-                                     dict(rel_pos_scale=30.0, sort_intruders=True, polar_inputs=True)])
+                                     dict(rel_pos_scale=30.0, sort_intruders=True, polar_inputs=True),
+                                     dict(sort_intruders=True, intercept_inputs=True)])
 def test_networks_with_features_equal_plain_networks_on_transformed_inputs(options):
     scene = SceneConfig(n_def=2, n_int=3)
     net = NetConfig(layers=3, actor_width=8, critic_width=8, **options)
@@ -125,14 +126,14 @@ def test_ego_frame_by_hand():
     assert f.frame(obs).tolist() == [1.0, 0.0]
 
 
-@pytest.mark.parametrize("velocity_commands", [False, True])
-def test_ego_features_do_not_change_when_the_scene_turns(velocity_commands):
+@pytest.mark.parametrize("velocity_commands,intercept", [(False, False), (True, False), (False, True)])
+def test_ego_features_do_not_change_when_the_scene_turns(velocity_commands, intercept):
     # turning every position about the centre and every velocity by one angle leaves the
     # ego inputs unchanged and turns the world action by that angle
     scene = SceneConfig(n_def=2, n_int=3)
     net = NetConfig(layers=3, actor_width=8, critic_width=8, rel_pos_scale=30.0,
                     sort_intruders=True, polar_inputs=True, ego_frame=True,
-                    velocity_commands=velocity_commands)
+                    velocity_commands=velocity_commands, intercept_inputs=intercept)
     f = ObservationFeatures.from_config(scene, net)
     actors = TeamActors.from_config(1, scene, net, generator=torch.Generator().manual_seed(0))
     blocks = torch.rand(6, 2, 2, 5, 5) - 0.5  # (B, def, half, agent, value)
@@ -219,3 +220,37 @@ def test_velocity_commands_need_the_ego_frame():
         NetConfig(velocity_commands=True).validate()
     with pytest.raises(ValueError, match="ego frame"):
         ObservationFeatures(1, 1, velocity_gain=30.0)
+
+
+def _obs_2v2_intercept(mate_running: bool = True) -> torch.Tensor:
+    """2v2 in the default scene (b_c 200, v_max,def 12), both halves alike: this defender at
+    the centre (100, 100) flying (12, 0); the other at (160, 148) at rest; intruder 1 done;
+    intruder 2 at rest at (160, 100)."""
+    mate = [0.3, 0.24, -1.0, 0.0, 1.0] if mate_running else [0.0] * 5
+    half = [0.5, 0.5, 1.0, 0.0, 1.0] + mate + [0.0] * 5 + [0.3, 0.0, -1.0, 0.0, 1.0]
+    return torch.tensor(half + half)
+
+
+@pytest.mark.parametrize("sort", [False, True])
+def test_intercept_inputs_by_hand(sort):
+    # intruder 2, 60 ahead of this defender, which already flies at it at top speed: 60 / 12
+    # = 5 s. The other defender, at rest 48 away, loses 12^2 / (2 * 4) = 18 turning up to
+    # speed: 12 t - 18 = 48, t = 5.5 s. The intruder is 60 from the centre: (60 - 12) / 6
+    # = 8 s to the region's edge. The done intruder is "never": T / 10 = 3.
+    scene = SceneConfig(n_def=2, n_int=2)
+    f = ObservationFeatures.from_config(scene, NetConfig(sort_intruders=sort, intercept_inputs=True))
+    assert f.out_dim == 40 + 2 * 3
+    times = f(_obs_2v2_intercept())[40:].reshape(2, 3)
+    done, running = [3.0, 3.0, 3.0], [0.5, 0.55, 0.8]
+    torch.testing.assert_close(times, torch.tensor([running, done] if sort else [done, running]))
+    # a done defender cannot intercept either
+    times = f(_obs_2v2_intercept(mate_running=False))[40:].reshape(2, 3)
+    torch.testing.assert_close(times[0 if sort else 1], torch.tensor([0.5, 3.0, 0.8]))
+
+
+def test_intercept_inputs_do_not_change_in_the_ego_frame():
+    scene = SceneConfig(n_def=2, n_int=2)
+    obs = _obs_2v2_intercept()
+    plain = ObservationFeatures.from_config(scene, NetConfig(intercept_inputs=True))
+    ego = ObservationFeatures.from_config(scene, NetConfig(intercept_inputs=True, ego_frame=True))
+    torch.testing.assert_close(ego(obs)[40:], plain(obs)[40:])

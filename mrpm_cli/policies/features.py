@@ -22,6 +22,13 @@ only decide what the first dense layer of an actor or critic sees (``net.*`` key
   the acceleration command clip(gain (c - v / v_max,def), 1) with gain = v_max,def /
   (dt a_max,def). Turning to a new intruder, or holding still, is then one constant
   output too. ``frame`` carries the own velocity v / v_max,def for it.
+- ``intercept`` (``net.intercept_inputs``): for every intruder (in the order of the
+  intruder blocks), the predicted time each defender needs to intercept it (this defender
+  first, then the others by index; ``scripted.intercept_time`` at v_max,def from the
+  defender's velocity, with the turning loss) and its own straight-line arrival time at
+  the region at v_max,int, from the current half: n_int (n_def + 1) values, each
+  min(t, T) / 10 s; a done intruder or a done defender gives T / 10 ("never"). These are
+  what a plan over intercept chains (``assign``) is scored from.
 
 Layout of the observation (SPEC §1): two halves [p^{t-1}, p^t], each N = n_def + n_int
 blocks of 5 values; block 0 is the defender itself [x, y, vx, vy, Run], blocks 1..N-1
@@ -30,16 +37,19 @@ the others [rho_ij (2), v_ij (2), Run_j], defenders first, then intruders.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 from torch import nn
 
 from ..config import NetConfig, SceneConfig
-from .scripted import accel_to_action, action_command
+from .scripted import accel_to_action, action_command, intercept_time
 
 Tensor = torch.Tensor
 
 BLOCK = 5  # values per agent block in one half of the observation
 POLAR = 3  # distance and unit direction per other agent
+TIME_UNIT = 10.0  # seconds per unit of an intercept input
 
 
 class ObservationFeatures(nn.Module):
@@ -49,7 +59,7 @@ class ObservationFeatures(nn.Module):
     def __init__(self, n_def: int, n_int: int, rel_pos_scale: float = 1.0,
                  sort_intruders: bool = False, polar_inputs: bool = False,
                  ego_frame: bool = False, center: tuple[float, float] = (0.5, 0.5),
-                 velocity_gain: float | None = None,
+                 velocity_gain: float | None = None, intercept: "InterceptModel | None" = None,
                  device: torch.device | str | None = None) -> None:
         super().__init__()
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
@@ -67,8 +77,10 @@ class ObservationFeatures(nn.Module):
         origin = torch.zeros(self.n_agents, 2, device=device)
         origin[0] = torch.tensor([float(c) for c in center], device=device)
         self.register_buffer("origin", origin, persistent=False)
+        self.intercept = intercept
         others = 2 * (self.n_agents - 1)
-        self.out_dim = self.obs_dim + (others * POLAR if self.polar_inputs else 0)
+        self.out_dim = (self.obs_dim + (others * POLAR if self.polar_inputs else 0)
+                        + (n_int * (n_def + 1) if intercept is not None else 0))
 
     @classmethod
     def from_config(cls, scene: SceneConfig, net: NetConfig,
@@ -76,13 +88,14 @@ class ObservationFeatures(nn.Module):
         center = tuple(c / scene.arena for c in scene.center)
         gain = (scene.def_v_max / (scene.dt * scene.def_a_max) if net.velocity_commands
                 else None)
+        intercept = InterceptModel.from_scene(scene) if net.intercept_inputs else None
         return cls(scene.n_def, scene.n_int, net.rel_pos_scale, net.sort_intruders,
-                   net.polar_inputs, net.ego_frame, center, gain, device)
+                   net.polar_inputs, net.ego_frame, center, gain, intercept, device)
 
     @property
     def is_identity(self) -> bool:
         return (self.rel_pos_scale == 1.0 and not self.sort_intruders and not self.polar_inputs
-                and not self.ego_frame)
+                and not self.ego_frame and self.intercept is None)
 
     def frame(self, obs: Tensor) -> Tensor | None:
         """(..., obs_dim) -> (..., 2): the unit vector from the defender to its nearest
@@ -129,20 +142,48 @@ class ObservationFeatures(nn.Module):
             return obs
         lead = obs.shape[:-1]
         o = obs.reshape(*lead, 2, self.n_agents, BLOCK)
+        times = None if self.intercept is None else self._intercept_times(o[..., 1, :, :])
         if self.ego_frame:
             o = self._in_ego_frame(o, self.frame(obs) if frame is None else frame)
         if self.rel_pos_scale != 1.0:
             o = o * self.scale
         if self.sort_intruders and self.n_int > 1:
-            o = self._sorted(o)
-        x = o.reshape(*lead, self.obs_dim)
-        if not self.polar_inputs:
-            return x
-        rel = o[..., 1:, :2]  # (..., 2, N-1, 2), already scaled
-        dist = rel.norm(dim=-1, keepdim=True)
-        unit = torch.where(dist > 0, rel / dist.clamp_min(1e-12), torch.zeros_like(rel))
-        polar = torch.cat([dist, unit], dim=-1).reshape(*lead, -1)
-        return torch.cat([x, polar], dim=-1)
+            o, times = self._sorted(o, times)
+        parts = [o.reshape(*lead, self.obs_dim)]
+        if self.polar_inputs:
+            rel = o[..., 1:, :2]  # (..., 2, N-1, 2), already scaled
+            dist = rel.norm(dim=-1, keepdim=True)
+            unit = torch.where(dist > 0, rel / dist.clamp_min(1e-12), torch.zeros_like(rel))
+            parts.append(torch.cat([dist, unit], dim=-1).reshape(*lead, -1))
+        if times is not None:
+            parts.append(times.reshape(*lead, -1))
+        return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
+
+    def _intercept_times(self, now: Tensor) -> Tensor:
+        """The current half's blocks (..., N, 5), world frame, unscaled -> (..., n_int,
+        n_def + 1): per intruder, each defender's intercept time (own first) and the
+        intruder's arrival time, as min(t, T) / TIME_UNIT."""
+        m, nd = self.intercept, self.n_def
+        own = now[..., 0, :]
+        own_vel = own[..., 2:4] * m.def_v_max
+        mates = now[..., 1:nd, :]
+        ints = now[..., nd:, :]
+        # each defender's position and velocity relative to / as seen from this one
+        start = torch.cat([torch.zeros_like(own[..., None, :2]), mates[..., :2]], -2) * m.arena
+        vel = torch.cat([own_vel[..., None, :], mates[..., 2:4] * m.def_v_max + own_vel[..., None, :]], -2)
+        d_run = torch.cat([torch.ones_like(own[..., None, 4]), mates[..., 4]], -1) > 0.5
+        i_pos = ints[..., :2] * m.arena  # relative to this defender
+        i_vel = ints[..., 2:4] * m.def_v_max + own_vel[..., None, :]
+        i_run = ints[..., 4] > 0.5
+        tau = intercept_time(i_pos[..., None, :, :] - start[..., :, None, :], i_vel[..., None, :, :],
+                             vel[..., :, None, :], m.def_v_max, m.def_a_max)  # (..., nd, n_int)
+        tau = torch.where(d_run[..., :, None] & i_run[..., None, :], tau,
+                          torch.full_like(tau, m.horizon))
+        from_center = own[..., None, :2] * m.arena - self.origin[0].to(now.dtype) * m.arena + i_pos
+        arrive = ((from_center.norm(dim=-1) - m.region_radius) / m.int_v_max).clamp(min=0)
+        arrive = torch.where(i_run, arrive, torch.full_like(arrive, m.horizon))
+        times = torch.cat([tau.transpose(-1, -2), arrive[..., None]], -1)
+        return times.clamp(max=m.horizon) / TIME_UNIT
 
     def _in_ego_frame(self, o: Tensor, frame: Tensor) -> Tensor:
         """Blocks (..., 2, N, 5) with positions and velocities in the ego frame; the own
@@ -151,14 +192,34 @@ class ObservationFeatures(nn.Module):
         b = frame[..., None, None, :]
         return torch.cat([_rotate(pos, b, -1), _rotate(o[..., 2:4], b, -1), o[..., 4:]], -1)
 
-    def _sorted(self, o: Tensor) -> Tensor:
-        """Intruder blocks of both halves ordered by the current half's distance,
-        running intruders first (ties keep the slot order)."""
+    def _sorted(self, o: Tensor, times: Tensor | None = None) -> tuple[Tensor, Tensor | None]:
+        """Intruder blocks of both halves (and the rows of ``times``, per intruder) ordered
+        by the current half's distance, running intruders first (ties keep the slot order)."""
         nd = self.n_def
         ints = o[..., nd:, :]  # (..., 2, n_int, 5)
         order = _intruder_key(ints[..., 1, :, :]).argsort(dim=-1, stable=True)  # (..., n_int); done blocks are all zero
         idx = order.unsqueeze(-2).unsqueeze(-1).expand(ints.shape)
-        return torch.cat([o[..., :nd, :], torch.gather(ints, -2, idx)], dim=-2)
+        o = torch.cat([o[..., :nd, :], torch.gather(ints, -2, idx)], dim=-2)
+        if times is not None:
+            times = torch.gather(times, -2, order.unsqueeze(-1).expand(times.shape))
+        return o, times
+
+
+@dataclass(frozen=True)
+class InterceptModel:
+    """The scene values the intercept inputs need (``from_scene``)."""
+
+    arena: float
+    def_v_max: float
+    def_a_max: float
+    int_v_max: float
+    region_radius: float
+    horizon: float
+
+    @classmethod
+    def from_scene(cls, scene: SceneConfig) -> "InterceptModel":
+        return cls(scene.arena, scene.def_v_max, scene.def_a_max, scene.int_v_max,
+                   scene.region_radius, scene.horizon)
 
 
 def _intruder_key(now: Tensor) -> Tensor:

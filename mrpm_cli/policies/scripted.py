@@ -32,7 +32,7 @@ from ..config import SceneConfig
 from ..scene.geometry import clip_norm, norm2 as _norm, unit
 
 __all__ = ["SCRIPTED", "Assign", "Drift", "Greedy", "Static", "accel_to_action",
-           "make_scripted"]
+           "intercept_time", "make_scripted"]
 
 _BIG = 1e6  # a time (s) no episode reaches: "never" in slack and time computations
 
@@ -71,6 +71,29 @@ def _lead_time(r: torch.Tensor, u: torch.Tensor, speed: float) -> torch.Tensor:
     ok = a > 1e-9
     t = (b + torch.sqrt((b * b + a * c).clamp(min=0))) / torch.where(ok, a, torch.ones_like(a))
     return torch.where(ok, t, torch.sqrt(c) / speed).clamp(min=0)
+
+
+def intercept_time(r: torch.Tensor, u: torch.Tensor, w: torch.Tensor,
+                   speed: torch.Tensor | float, a_max: float, iters: int = 2) -> torch.Tensor:
+    """Time tau (...) for a pursuer starting with velocity w (..., 2) and cruising at
+    ``speed`` to meet a target at relative position r (..., 2) with constant velocity u:
+    |r + u tau| = speed tau - |speed d - w|^2 / (2 a_max), the cruise less the distance lost
+    turning to the intercept direction d (``iters`` fixed-point passes over d). At most _BIG."""
+    d = unit(r)
+    tau = None
+    for _ in range(iters):  # the turning loss depends on the intercept direction
+        sd = d * speed[..., None] if torch.is_tensor(speed) else d * speed
+        loss = _dot(sd - w, sd - w) / (2 * a_max)
+        a = _dot(u, u) - speed * speed  # < 0 while the pursuer is the faster
+        b = 2 * (_dot(r, u) + speed * loss)
+        c = _dot(r, r) - loss * loss
+        disc = (b * b - 4 * a * c).clamp(min=0)
+        a = torch.where(a < -1e-6, a, torch.full_like(a, -1e-6))
+        tau = ((-b - torch.sqrt(disc)) / (2 * a)).clamp(min=0, max=_BIG)
+        tau = torch.maximum(tau, loss / speed)
+        aim = r + u * tau[..., None]
+        d = torch.where(_dot(aim, aim)[..., None] > 1e-12, unit(aim), d)
+    return tau
 
 
 def _fill(a: torch.Tensor, e: torch.Tensor, a_max: float) -> torch.Tensor:
@@ -335,20 +358,7 @@ class Assign(_Scripted):
         starting with velocity w and cruising at ``speed`` (float or broadcastable
         tensor); and the intercept point relative to the start."""
         am = self.cfg.def_a_max
-        d = unit(r)
-        tau = None
-        for _ in range(self.leg_iters):  # the turning loss depends on the intercept direction
-            sd = d * speed[..., None] if torch.is_tensor(speed) else d * speed
-            loss = _dot(sd - w, sd - w) / (2 * am)
-            a = _dot(u, u) - speed * speed  # < 0 while the defender is the faster
-            b = 2 * (_dot(r, u) + speed * loss)
-            c = _dot(r, r) - loss * loss
-            disc = (b * b - 4 * a * c).clamp(min=0)
-            a = torch.where(a < -1e-6, a, torch.full_like(a, -1e-6))
-            tau = ((-b - torch.sqrt(disc)) / (2 * a)).clamp(min=0, max=_BIG)
-            tau = torch.maximum(tau, loss / speed)
-            aim = r + u * tau[..., None]
-            d = torch.where(_dot(aim, aim)[..., None] > 1e-12, unit(aim), d)
+        tau = intercept_time(r, u, w, speed, am, self.leg_iters)
         if coast_iters > 0:
             # The bounded-acceleration bound: the coasting miss r + (u - w) tau must be
             # coverable by a_max alone, 0.5 a_max tau^2; bisection between the cruise time
