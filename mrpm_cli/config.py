@@ -159,6 +159,12 @@ class MADDPGConfig:
     episodes_per_generation: int = 1  # exploration episodes x_PG plays per generation
     warmup: int = 1000  # transitions in the buffer before the first update
     n_step: int = 1  # steps summed per TD target (1: the paper's one-step target; learners/returns.py)
+    # TD3's three changes (MATD3), all off in the paper's MADDPG: a second critic per defender
+    # and the smaller target of the two; Gaussian noise (this std, clipped to 2.5 std) on the
+    # target actions; actor and target updates every policy_delay-th gradient step
+    twin_critics: bool = False
+    target_noise: float = 0.0
+    policy_delay: int = 1
 
     def validate(self) -> None:
         _require(0 <= self.gamma <= 1, "maddpg.gamma must be in [0, 1]")
@@ -172,6 +178,8 @@ class MADDPGConfig:
         _require(self.updates_per_generation >= 0 and self.episodes_per_generation >= 1
                  and self.warmup >= 0, "maddpg update and episode counts must be positive")
         _require(self.n_step >= 1, "maddpg.n_step must be at least 1")
+        _require(self.target_noise >= 0, "maddpg.target_noise must not be negative")
+        _require(self.policy_delay >= 1, "maddpg.policy_delay must be at least 1")
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,7 @@
 """MADDPG updates and the transitions the trainer feeds it."""
 
+import copy
+
 import torch
 
 from mrpm_cli.config import build_config
@@ -125,3 +127,50 @@ def test_maddpg_alone_plays_as_many_episodes_as_mrpm(monkeypatch):
     assert _episodes_played(monkeypatch, "maddpg") == 19
     assert _episodes_played(monkeypatch, "maddpg", "train.equal_episodes=false") == 3
     assert _episodes_played(monkeypatch, "de") == 16
+
+
+def _td3(*sets: str) -> MADDPG:
+    cfg = build_config("smoke", overrides=["net.layers=2", "net.actor_width=8", "net.critic_width=8",
+                                           "maddpg.batch_size=32", "maddpg.twin_critics=true", *sets])
+    g = torch.Generator().manual_seed(0)
+    m = MADDPG(cfg.scene, cfg.net, cfg.maddpg, torch.device("cpu"), g)
+    data = torch.Generator().manual_seed(1)
+    T, nd, od = 64, cfg.scene.n_def, cfg.scene.obs_dim
+    obs = torch.rand(T, nd, od, generator=data)
+    m.buffer.add(obs, torch.rand(T, nd, 5, generator=data), torch.rand(T, nd, generator=data),
+                 obs.flip(0), torch.zeros(T, nd), torch.ones(T, nd))
+    return m
+
+
+def test_twin_critics_regress_both_on_the_smaller_target():
+    m = _td3()
+    assert m.twins is not None and len(m.critic_opt.param_groups[0]["params"]) == 2 * len(
+        list(m.critics.parameters()))
+    batch = m.buffer.sample(32, torch.Generator().manual_seed(5))
+    with torch.no_grad():
+        next_a = m.actor_target.forward_team(batch.next_obs, 0)
+        q1, q2 = m.critic_target(batch.next_obs, next_a), m.twin_target(batch.next_obs, next_a)
+        assert (q1 != q2).any()  # two independently initialised critics
+        y = batch.rewards + m.cfg.gamma * torch.minimum(q1, q2)
+        expected = sum(((c(batch.obs, batch.actions) - y) ** 2).sum() for c in (m.critics, m.twins)) / 64
+    stats = m.update(torch.Generator().manual_seed(5))  # the same rows as the sample above
+    assert abs(stats["critic_loss"] - float(expected)) < 1e-4 * float(expected)
+
+
+def test_policy_delay_updates_the_actor_every_second_step_and_resumes():
+    m = _td3("maddpg.policy_delay=2", "maddpg.target_noise=0.1")
+    actor0 = m.actor.flat().clone()
+    g = torch.Generator().manual_seed(3)
+    first = m.update(g)
+    assert first["actor_loss"] != first["actor_loss"]  # NaN: the actor skipped this step
+    assert torch.equal(m.actor.flat(), actor0)
+    state = copy.deepcopy(m.state_dict())  # as a checkpoint on disk: no shared tensors
+    resumed = _td3("maddpg.policy_delay=2", "maddpg.target_noise=0.1")
+    resumed.load_state_dict(state)
+    g2 = torch.Generator().manual_seed(4)
+    a, b = m.update(torch.Generator().manual_seed(4)), resumed.update(g2)
+    assert a == b and a["actor_loss"] == a["actor_loss"]  # the second step moves the actor
+    assert not torch.equal(m.actor.flat(), actor0)
+    assert torch.equal(m.actor.flat(), resumed.actor.flat())
+    for p, q in zip(m.twin_target.parameters(), resumed.twin_target.parameters()):
+        torch.testing.assert_close(p, q)

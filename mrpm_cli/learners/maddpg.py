@@ -9,6 +9,10 @@ defender, all n_def of each updated as one batched model.
   agents' actions from the buffer (Eq. 9).
 - Every agent is sampled at the same buffer rows; a dead defender's rows are masked out of
   both losses; targets follow by soft updates.
+- Options from TD3 (MATD3; off by default, as the paper): ``twin_critics`` trains a second
+  set of critics on the same targets and takes the smaller of the two target values;
+  ``target_noise`` smooths the target actions; ``policy_delay`` d updates the actor and
+  every target only at every d-th gradient step.
 """
 
 from __future__ import annotations
@@ -51,12 +55,22 @@ class MADDPG:
         self.cfg = cfg
         self.actor = TeamActors.from_config(1, scene, net, device, generator)
         self.critics = Critics.from_config(scene, net, device, generator)
+        self.twins = (Critics.from_config(scene, net, device, generator) if cfg.twin_critics
+                      else None)  # the second set of critics of twin_critics
         self.features = ObservationFeatures.from_config(scene, net, device)
         self.actor_target = make_target(self.actor)
         self.critic_target = make_target(self.critics)
+        self.twin_target = make_target(self.twins) if self.twins is not None else None
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic, fused=True)
+        self.critic_opt = torch.optim.Adam([p for c, _ in self._critic_pairs() for p in c.parameters()],
+                                           lr=cfg.lr_critic, fused=True)
+        self.steps = 0  # gradient steps so far (for policy_delay)
         self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, scene.obs_dim, device=device)
+
+    def _critic_pairs(self) -> list[tuple[Critics, Critics]]:
+        """(critics, their target) for the critics and, with twin_critics, the twins."""
+        pairs = [(self.critics, self.critic_target)]
+        return pairs + ([(self.twins, self.twin_target)] if self.twins is not None else [])
 
     def explore(self, obs: Tensor, generator: torch.Generator) -> Tensor:
         """x_PG's actions with Gaussian exploration noise, clipped to [0, 1]: (B, n_def, 5)."""
@@ -79,7 +93,8 @@ class MADDPG:
         for start in range(0, count, PREPARE_CHUNK):
             k = min(PREPARE_CHUNK, count - start)
             rows = self._prepare(self.buffer.sample(k * bs, generator))
-            losses += [self._step(rows.slice(j * bs, (j + 1) * bs)) for j in range(k)]
+            losses += [self._step(rows.slice(j * bs, (j + 1) * bs), generator)
+                       for j in range(k)]
         return losses
 
     def _prepare(self, b: Batch) -> "_Prepared":
@@ -89,23 +104,35 @@ class MADDPG:
         return _Prepared(b, f(b.obs, frame), f(b.next_obs, next_frame), frame, next_frame,
                          f.actions_to_ego(b.actions, frame))
 
-    def _step(self, p: "_Prepared") -> dict[str, float]:
+    def _step(self, p: "_Prepared", generator: torch.Generator) -> dict[str, float]:
         cfg, b, f = self.cfg, p.batch, self.features
         live = b.mask.sum().clamp(min=1.0)
         with torch.no_grad():
             next_a = self.actor_target.forward_team(p.next_obs, 0, transformed=True,
                                                     frame=p.next_frame)
+            if cfg.target_noise > 0:  # TD3's target policy smoothing
+                noise = torch.randn(next_a.shape, generator=generator, device=generator.device)
+                limit = 2.5 * cfg.target_noise
+                next_a = (next_a + (cfg.target_noise * noise.to(next_a.device)).clamp(-limit, limit)
+                          ).clamp(0.0, 1.0)
             discount = cfg.gamma ** b.horizon[:, None]  # gamma^m, m = 1 but for n-step rows
-            y = b.rewards + discount * (1 - b.done) * self.critic_target(
-                p.next_obs, next_a, transformed=True, frame=p.next_frame)
-        q = self.critics(p.obs, p.ego_actions, transformed=True, frame=p.frame,
-                         ego_actions=True)  # (batch, n_def)
-        critic_loss = (b.mask * (q - y) ** 2).sum() / live  # Eq. 10
+            targets = [t(p.next_obs, next_a, transformed=True, frame=p.next_frame)
+                       for _, t in self._critic_pairs()]
+            y = b.rewards + discount * (1 - b.done) * torch.stack(targets).amin(0)
+        qs = [c(p.obs, p.ego_actions, transformed=True, frame=p.frame, ego_actions=True)
+              for c, _ in self._critic_pairs()]  # each (batch, n_def)
+        critic_loss = sum((b.mask * (q - y) ** 2).sum() for q in qs) / live  # Eq. 10
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         if cfg.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(self.critics.parameters(), cfg.grad_clip)
+            for c, _ in self._critic_pairs():
+                torch.nn.utils.clip_grad_norm_(c.parameters(), cfg.grad_clip)
         self.critic_opt.step()
+        self.steps += 1
+        stats = {"critic_loss": float(critic_loss.detach()),
+                 "q_mean": float((b.mask * qs[0].detach()).sum() / live)}
+        if self.steps % cfg.policy_delay:
+            return stats | {"actor_loss": float("nan")}
 
         logits = self.actor.forward_team(p.obs, 0, logits=True, transformed=True)
         # agent i's fresh action, as the critics see it (through the world frame, as played)
@@ -122,22 +149,28 @@ class MADDPG:
         self.actor_opt.step()
 
         soft_update(self.actor_target, self.actor, cfg.tau)
-        soft_update(self.critic_target, self.critics, cfg.tau)
-        return {"critic_loss": float(critic_loss.detach()), "actor_loss": float(actor_loss.detach()),
-                "q_mean": float((b.mask * q.detach()).sum() / live)}
+        for c, t in self._critic_pairs():
+            soft_update(t, c, cfg.tau)
+        return stats | {"actor_loss": float(actor_loss.detach())}
 
     def state_dict(self) -> dict:
-        return {"actor": self.actor.state_dict(), "critics": self.critics.state_dict(),
+        twins = ({"twins": self.twins.state_dict(), "twin_target": self.twin_target.state_dict()}
+                 if self.twins is not None else {})
+        return twins | {"actor": self.actor.state_dict(), "critics": self.critics.state_dict(),
                 "actor_target": self.actor_target.state_dict(),
                 "critic_target": self.critic_target.state_dict(),
                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                "buffer": self.buffer.state_dict()}
+                "buffer": self.buffer.state_dict(), "steps": self.steps}
 
     def load_state_dict(self, state: dict) -> None:
         self.actor.load_state_dict(state["actor"])
         self.critics.load_state_dict(state["critics"])
+        if self.twins is not None:
+            self.twins.load_state_dict(state["twins"])
+            self.twin_target.load_state_dict(state["twin_target"])
         self.actor_target.load_state_dict(state["actor_target"])
         self.critic_target.load_state_dict(state["critic_target"])
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.buffer.load_state_dict(state["buffer"])
+        self.steps = int(state.get("steps", 0))

@@ -186,7 +186,7 @@ class Trainer:
         self.grad_updates += n
         if not losses:
             return {"critic_loss": math.nan, "actor_loss": math.nan}
-        return {k: sum(d[k] for d in losses) / n for k in ("critic_loss", "actor_loss")}
+        return {k: _mean([d[k] for d in losses]) for k in ("critic_loss", "actor_loss")}
 
     # ------------------------------------------------------------------ tests and x*
     def candidates(self) -> Tensor:
@@ -253,3 +253,10 @@ class Trainer:
             self.pop_actors.load_flat(torch.cat([self.pop, self.trial]))
         if self.uses_pg:
             self.pg.load_state_dict(state["pg"])
+
+
+def _mean(values: list[float]) -> float:
+    """The mean of the values that are not NaN (an actor skipped by maddpg.policy_delay
+    reports NaN); NaN when none is."""
+    kept = [v for v in values if not math.isnan(v)]
+    return sum(kept) / len(kept) if kept else math.nan
