@@ -1,8 +1,8 @@
 # Case 1 of the paper: 2 defenders against 3 intruders. Scene and rewards as SPEC.md but for
 # the interception value (sv_intercept, below). Learner values: a laptop budget (under an
 # hour on a 2-core machine), chosen in the trials of docs/learners.md. At this budget MRPM
-# beats greedy on 2v3 (SR 56 %, three seeds) but not assign (92 %) (docs/learners.md,
-# Status).
+# beats greedy on 2v3 (SR 65 %, three seeds) but not assign (92 %) (docs/learners.md,
+# Status). The committed 2v3 sweeps (results/) ran before intercept_inputs (commit 1f164a7).
 scene:
   n_def: 2
   n_int: 3
@@ -47,6 +47,8 @@ net:
                         # its nearest intruder; MADDPG then keeps an aim (docs/learners.md, The ego frame)
   velocity_commands: false  # true: the ego command is a desired velocity (velocity control); on 2v3
                         # it learned faster for 100 generations, then stalled lower (docs/learners.md)
+  intercept_inputs: true  # not in the paper: per intruder, each defender's predicted intercept time
+                        # and its arrival time; SR 56 -> 65 %, three seeds (docs/learners.md, Intercept-time inputs)
 maddpg:
   gamma: 0.95
   lr_actor: 0.001       # the paper: 0.02
