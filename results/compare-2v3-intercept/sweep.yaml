@@ -1,0 +1,12 @@
+command: compare
+cases:
+- 2v3
+rows:
+- mrpm
+seeds: 3
+first_seed: 0
+preset: null
+overrides: []
+episodes: 100000
+eval_seed: 0
+executor: local
