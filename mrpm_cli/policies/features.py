@@ -37,8 +37,6 @@ the others [rho_ij (2), v_ij (2), Run_j], defenders first, then intruders.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from torch import nn
 
@@ -59,7 +57,7 @@ class ObservationFeatures(nn.Module):
     def __init__(self, n_def: int, n_int: int, rel_pos_scale: float = 1.0,
                  sort_intruders: bool = False, polar_inputs: bool = False,
                  ego_frame: bool = False, center: tuple[float, float] = (0.5, 0.5),
-                 velocity_gain: float | None = None, intercept: "InterceptModel | None" = None,
+                 velocity_gain: float | None = None, intercept: SceneConfig | None = None,
                  device: torch.device | str | None = None) -> None:
         super().__init__()
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
@@ -77,7 +75,7 @@ class ObservationFeatures(nn.Module):
         origin = torch.zeros(self.n_agents, 2, device=device)
         origin[0] = torch.tensor([float(c) for c in center], device=device)
         self.register_buffer("origin", origin, persistent=False)
-        self.intercept = intercept
+        self.intercept = intercept  # the scene whose speeds and sizes the times use
         others = 2 * (self.n_agents - 1)
         self.out_dim = (self.obs_dim + (others * POLAR if self.polar_inputs else 0)
                         + (n_int * (n_def + 1) if intercept is not None else 0))
@@ -88,7 +86,7 @@ class ObservationFeatures(nn.Module):
         center = tuple(c / scene.arena for c in scene.center)
         gain = (scene.def_v_max / (scene.dt * scene.def_a_max) if net.velocity_commands
                 else None)
-        intercept = InterceptModel.from_scene(scene) if net.intercept_inputs else None
+        intercept = scene if net.intercept_inputs else None
         return cls(scene.n_def, scene.n_int, net.rel_pos_scale, net.sort_intruders,
                    net.polar_inputs, net.ego_frame, center, gain, intercept, device)
 
@@ -203,23 +201,6 @@ class ObservationFeatures(nn.Module):
         if times is not None:
             times = torch.gather(times, -2, order.unsqueeze(-1).expand(times.shape))
         return o, times
-
-
-@dataclass(frozen=True)
-class InterceptModel:
-    """The scene values the intercept inputs need (``from_scene``)."""
-
-    arena: float
-    def_v_max: float
-    def_a_max: float
-    int_v_max: float
-    region_radius: float
-    horizon: float
-
-    @classmethod
-    def from_scene(cls, scene: SceneConfig) -> "InterceptModel":
-        return cls(scene.arena, scene.def_v_max, scene.def_a_max, scene.int_v_max,
-                   scene.region_radius, scene.horizon)
 
 
 def _intruder_key(now: Tensor) -> Tensor:
