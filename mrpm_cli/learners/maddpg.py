@@ -62,15 +62,13 @@ class MADDPG:
         self.critic_target = make_target(self.critics)
         self.twin_target = make_target(self.twins) if self.twins is not None else None
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
-        self.critic_opt = torch.optim.Adam([p for c, _ in self._critic_pairs() for p in c.parameters()],
+        # (critics, their target) for the critics and, with twin_critics, the twins
+        self.critic_pairs = [(self.critics, self.critic_target)] + (
+            [(self.twins, self.twin_target)] if self.twins is not None else [])
+        self.critic_opt = torch.optim.Adam([p for c, _ in self.critic_pairs for p in c.parameters()],
                                            lr=cfg.lr_critic, fused=True)
         self.steps = 0  # gradient steps so far (for policy_delay)
         self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, scene.obs_dim, device=device)
-
-    def _critic_pairs(self) -> list[tuple[Critics, Critics]]:
-        """(critics, their target) for the critics and, with twin_critics, the twins."""
-        pairs = [(self.critics, self.critic_target)]
-        return pairs + ([(self.twins, self.twin_target)] if self.twins is not None else [])
 
     def explore(self, obs: Tensor, generator: torch.Generator) -> Tensor:
         """x_PG's actions with Gaussian exploration noise, clipped to [0, 1]: (B, n_def, 5)."""
@@ -116,16 +114,18 @@ class MADDPG:
                 next_a = (next_a + (cfg.target_noise * noise.to(next_a.device)).clamp(-limit, limit)
                           ).clamp(0.0, 1.0)
             discount = cfg.gamma ** b.horizon[:, None]  # gamma^m, m = 1 but for n-step rows
-            targets = [t(p.next_obs, next_a, transformed=True, frame=p.next_frame)
-                       for _, t in self._critic_pairs()]
-            y = b.rewards + discount * (1 - b.done) * torch.stack(targets).amin(0)
+            next_q = [t(p.next_obs, next_a, transformed=True, frame=p.next_frame)
+                      for _, t in self.critic_pairs]
+            next_q = next_q[0] if len(next_q) == 1 else torch.minimum(*next_q)
+            y = b.rewards + discount * (1 - b.done) * next_q
         qs = [c(p.obs, p.ego_actions, transformed=True, frame=p.frame, ego_actions=True)
-              for c, _ in self._critic_pairs()]  # each (batch, n_def)
-        critic_loss = sum((b.mask * (q - y) ** 2).sum() for q in qs) / live  # Eq. 10
+              for c, _ in self.critic_pairs]  # each (batch, n_def)
+        squares = [(b.mask * (q - y) ** 2).sum() for q in qs]
+        critic_loss = (squares[0] if len(squares) == 1 else squares[0] + squares[1]) / live  # Eq. 10
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         if cfg.grad_clip > 0:
-            for c, _ in self._critic_pairs():
+            for c, _ in self.critic_pairs:
                 torch.nn.utils.clip_grad_norm_(c.parameters(), cfg.grad_clip)
         self.critic_opt.step()
         self.steps += 1
@@ -149,7 +149,7 @@ class MADDPG:
         self.actor_opt.step()
 
         soft_update(self.actor_target, self.actor, cfg.tau)
-        for c, t in self._critic_pairs():
+        for c, t in self.critic_pairs:
             soft_update(t, c, cfg.tau)
         return stats | {"actor_loss": float(actor_loss.detach())}
 
