@@ -165,6 +165,15 @@ class MADDPGConfig:
     twin_critics: bool = False
     target_noise: float = 0.0
     policy_delay: int = 1
+    # Learning from demonstrations (Nair et al. 2018, DDPGfD; off in the paper): a scripted
+    # teacher plays demo_episodes training episodes once, into a fixed buffer of their own;
+    # each gradient step adds demo_batch of its rows to the sample, and with bc_weight > 0
+    # the actor is also pulled toward the teacher's action where its critic rates that
+    # action above the actor's own (the Q-filter)
+    demo_episodes: int = 0
+    demo_teacher: str = "assign"
+    demo_batch: int = 64
+    bc_weight: float = 0.0
 
     def validate(self) -> None:
         _require(0 <= self.gamma <= 1, "maddpg.gamma must be in [0, 1]")
@@ -180,6 +189,13 @@ class MADDPGConfig:
         _require(self.n_step >= 1, "maddpg.n_step must be at least 1")
         _require(self.target_noise >= 0, "maddpg.target_noise must not be negative")
         _require(self.policy_delay >= 1, "maddpg.policy_delay must be at least 1")
+        _require(self.demo_episodes >= 0 and self.demo_batch >= 1 and self.bc_weight >= 0,
+                 "maddpg.demo_episodes and maddpg.bc_weight must not be negative, "
+                 "maddpg.demo_batch must be positive")
+        from .policies.scripted import SCRIPTED  # here: scripted.py imports this module
+
+        _require(self.demo_teacher in SCRIPTED, f"unknown maddpg.demo_teacher "
+                 f"'{self.demo_teacher}' (known: {', '.join(SCRIPTED)})")
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,12 @@ defender, all n_def of each updated as one batched model.
   set of critics on the same targets and takes the smaller of the two target values;
   ``target_noise`` smooths the target actions; ``policy_delay`` d updates the actor and
   every target only at every d-th gradient step.
+- Demonstrations (DDPGfD, Nair et al. 2018; off by default): with a fixed ``demos`` buffer
+  (filled by the trainer from a scripted teacher), every step's sample is
+  ``batch_size`` replay rows plus ``demo_batch`` demonstration rows. Both losses use all
+  of them; with ``bc_weight`` > 0 the actor loss adds the squared distance between the
+  actor's action and the teacher's on the demonstration rows where Q_i rates the teacher's
+  action above the actor's (the Q-filter), averaged over those rows.
 """
 
 from __future__ import annotations
@@ -69,6 +75,7 @@ class MADDPG:
                                            lr=cfg.lr_critic, fused=True)
         self.steps = 0  # gradient steps so far (for policy_delay)
         self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, scene.obs_dim, device=device)
+        self.demos: ReplayBuffer | None = None  # fixed demonstrations, set by the trainer
 
     def explore(self, obs: Tensor, generator: torch.Generator) -> Tensor:
         """x_PG's actions with Gaussian exploration noise, clipped to [0, 1]: (B, n_def, 5)."""
@@ -88,10 +95,16 @@ class MADDPG:
         same values as step by step, at a fraction of the per-call overhead."""
         losses = []
         bs = self.cfg.batch_size
+        n_demo = self.cfg.demo_batch if self.demos is not None else 0
         for start in range(0, count, PREPARE_CHUNK):
             k = min(PREPARE_CHUNK, count - start)
-            rows = self._prepare(self.buffer.sample(k * bs, generator))
-            losses += [self._step(rows.slice(j * bs, (j + 1) * bs), generator)
+            batch = self.buffer.sample(k * bs, generator)
+            if n_demo:  # step j's rows: its bs replay rows, then its n_demo demonstrations
+                demo = self.demos.sample(k * n_demo, generator)
+                batch = Batch(*(torch.cat([x.unflatten(0, (k, bs)), d.unflatten(0, (k, n_demo))],
+                                          1).flatten(0, 1) for x, d in zip(batch, demo)))
+            rows, n = self._prepare(batch), bs + n_demo
+            losses += [self._step(rows.slice(j * n, (j + 1) * n), generator, n_demo)
                        for j in range(k)]
         return losses
 
@@ -102,7 +115,9 @@ class MADDPG:
         return _Prepared(b, f(b.obs, frame), f(b.next_obs, next_frame), frame, next_frame,
                          f.actions_to_ego(b.actions, frame))
 
-    def _step(self, p: "_Prepared", generator: torch.Generator) -> dict[str, float]:
+    def _step(self, p: "_Prepared", generator: torch.Generator, n_demo: int = 0
+              ) -> dict[str, float]:
+        """One gradient step; the last ``n_demo`` rows of ``p`` are demonstrations."""
         cfg, b, f = self.cfg, p.batch, self.features
         live = b.mask.sum().clamp(min=1.0)
         with torch.no_grad():
@@ -142,6 +157,8 @@ class MADDPG:
         actor_loss = -(b.mask * q_pi).sum() / live
         if cfg.action_reg > 0:  # keeps the sigmoid out of saturation (as MADDPG's own code)
             actor_loss = actor_loss + cfg.action_reg * (b.mask[..., None] * logits ** 2).sum() / live
+        if cfg.bc_weight > 0 and n_demo:
+            actor_loss = actor_loss + cfg.bc_weight * self._cloning_loss(p, fresh, q_pi, n_demo)
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         if cfg.grad_clip > 0:
@@ -152,6 +169,19 @@ class MADDPG:
         for c, t in self.critic_pairs:
             soft_update(t, c, cfg.tau)
         return stats | {"actor_loss": float(actor_loss.detach())}
+
+    def _cloning_loss(self, p: "_Prepared", fresh: Tensor, q_pi: Tensor, n_demo: int) -> Tensor:
+        """Q-filtered behaviour cloning on the last ``n_demo`` rows: the mean, over the
+        (row, defender) pairs where Q_i(o, a_teacher) > Q_i(o, mu(o)), of
+        |mu_i(o_i) - a_teacher,i|^2 in the critics' action frame."""
+        d = slice(-n_demo, None)
+        frame = None if p.frame is None else p.frame[d]
+        with torch.no_grad():
+            q_teacher = self.critics(p.obs[d], p.ego_actions[d], transformed=True, frame=frame,
+                                     ego_actions=True)
+            keep = (q_teacher > q_pi[d]) & (p.batch.mask[d] > 0)
+        err = (fresh[d] - p.ego_actions[d]).square().sum(-1)
+        return (keep * err).sum() / keep.sum().clamp(min=1)
 
     def state_dict(self) -> dict:
         twins = ({"twins": self.twins.state_dict(), "twin_target": self.twin_target.state_dict()}

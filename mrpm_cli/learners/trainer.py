@@ -32,17 +32,20 @@ from torch import Tensor
 from .. import rng
 from ..config import Config
 from ..policies.networks import TeamActors, compose_flat, population_policy
+from ..policies.scripted import make_scripted
 from ..rewards import variant_reward
 from ..scene import MRPE
 from ..scene.rollout import EpisodeResults, play
 from . import de
 from .elite import replace_weakest, select_elites
+from .buffer import ReplayBuffer
 from .maddpg import MADDPG
 from .returns import n_step_transitions
 
 POPULATION_METHODS = ("mrpm", "mrpm-we", "de")
 GRADIENT_METHODS = ("mrpm", "mrpm-we", "maddpg")
 _TEST_SEEDS = 1 << 31  # test episodes use episode indices from here, after training's
+_DEMO_SEEDS = 3 << 30  # demonstration episodes (maddpg.demo_episodes) from here
 
 
 class Trainer:
@@ -74,6 +77,8 @@ class Trainer:
             self.pg = MADDPG(cfg.scene, cfg.net, cfg.maddpg, device, self.gen)
         self.generation = 0
         self.env_steps = 0
+        if self.uses_pg and cfg.maddpg.demo_episodes:
+            self.env_steps = self._play_demonstrations()
         self.grad_updates = 0
         self.wall_time = 0.0
         self.tests = 0
@@ -135,16 +140,34 @@ class Trainer:
 
         return policy
 
-    def _store_transitions(self, res: EpisodeResults) -> None:
-        """Every live step of every episode, with its hindsight-final reward (summed over
-        ``maddpg.n_step`` steps), to the buffer."""
+    def _transitions(self, res: EpisodeResults) -> tuple[Tensor, ...]:
+        """Every live step of every recorded episode as buffer rows (ReplayBuffer.add's
+        arguments), with its hindsight-final reward summed over ``maddpg.n_step`` steps."""
         rec, terms, pg_cfg = res.record, res.terms, self.cfg.maddpg
         reward = variant_reward(terms, self.cfg.reward.variant)  # (B, K, n_def)
         live = terms.mask.any(-1)  # (B, K): steps with a running defender
         reward, next_obs, done, horizon = n_step_transitions(
             rec.obs, reward, rec.terminal, live, pg_cfg.n_step, pg_cfg.gamma)
-        self.pg.buffer.add(rec.obs[:, :-1][live], rec.actions[live], reward[live],
-                           next_obs[live], done[live], terms.mask[live].float(), horizon[live])
+        return (rec.obs[:, :-1][live], rec.actions[live], reward[live], next_obs[live],
+                done[live], terms.mask[live].float(), horizon[live])
+
+    def _store_transitions(self, res: EpisodeResults) -> None:
+        self.pg.buffer.add(*self._transitions(res))
+
+    def _play_demonstrations(self) -> int:
+        """``maddpg.demo_teacher`` plays ``maddpg.demo_episodes`` training episodes of
+        their own seeds into x_PG's fixed demonstration buffer; returns their scene steps.
+        The same every time (so a resumed run rebuilds it rather than storing it)."""
+        cfg = self.cfg
+        teacher = make_scripted(cfg.maddpg.demo_teacher, cfg.scene)
+        seeds = rng.train_seeds(cfg.train.seed, _DEMO_SEEDS, cfg.maddpg.demo_episodes, self.device)
+        res = play(self.env, teacher, seeds, cfg.reward, record=True)
+        rows = self._transitions(res)
+        demos = ReplayBuffer(rows[0].shape[0], cfg.scene.n_def, cfg.scene.obs_dim,
+                             device=self.device)
+        demos.add(*rows)
+        self.pg.demos = demos
+        return int(res.final_state.end_step.sum())
 
     def _pg_metrics(self, res: EpisodeResults, n_pop: int) -> dict[str, float]:
         return {"pg_fitness": float(res.team_fitness[n_pop:].mean()),
