@@ -1,5 +1,6 @@
 """Learning from a scripted teacher's demonstrations (maddpg.demo_episodes, bc_weight)."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -8,6 +9,7 @@ from mrpm_cli.config import ConfigError, build_config
 from mrpm_cli.learners.maddpg import MADDPG, _Prepared
 from mrpm_cli.learners.buffer import Batch
 from mrpm_cli.learners.trainer import Trainer
+from mrpm_cli.runs.h5 import read_table
 
 DEMO = ["train.method=mrpm", "maddpg.demo_episodes=6", "maddpg.demo_batch=8",
         "maddpg.bc_weight=1", "maddpg.batch_size=32"]
@@ -17,7 +19,7 @@ def _trainer(*sets: str) -> Trainer:
     return Trainer(build_config("smoke", overrides=[*DEMO, *sets]), torch.device("cpu"))
 
 
-def test_the_teacher_fills_a_fixed_buffer_with_every_live_step_and_counts_its_steps():
+def test_the_teacher_fills_a_fixed_buffer_with_every_live_step_and_counts_its_steps(monkeypatch):
     trainer = _trainer()
     demos = trainer.pg.demos
     seen = {}
@@ -27,11 +29,8 @@ def test_the_teacher_fills_a_fixed_buffer_with_every_live_step_and_counts_its_st
         seen["res"] = res
         return original(self, res)
 
-    Trainer._transitions = spy
-    try:
-        again = _trainer()
-    finally:
-        Trainer._transitions = original
+    monkeypatch.setattr(Trainer, "_transitions", spy)
+    again = _trainer()
     res = seen["res"]
     # one row per scene step that still had a running defender, over the 6 episodes
     live_steps = int(res.terms.mask.any(-1).sum())
@@ -42,7 +41,7 @@ def test_the_teacher_fills_a_fixed_buffer_with_every_live_step_and_counts_its_st
     assert torch.equal(demos.actions, again.pg.demos.actions)
 
 
-def test_demonstration_rows_join_every_sample():
+def test_demonstration_rows_join_every_sample(monkeypatch):
     trainer = _trainer()
     sizes = []
     original = MADDPG._step
@@ -51,11 +50,8 @@ def test_demonstration_rows_join_every_sample():
         sizes.append((p.batch.obs.shape[0], n_demo))
         return original(self, p, generator, n_demo)
 
-    MADDPG._step = spy
-    try:
-        trainer.step()  # fills the buffer past the smoke preset's warm-up, then updates
-    finally:
-        MADDPG._step = original
+    monkeypatch.setattr(MADDPG, "_step", spy)
+    trainer.step()  # fills the buffer past the smoke preset's warm-up, then updates
     n = trainer.cfg.maddpg.updates_per_generation
     assert sizes == [(32 + 8, 8)] * n
 
@@ -117,14 +113,10 @@ def test_resume_with_demonstrations_equals_one_go(tmp_path, capsys):
     assert main([*base, "--generations", "2", "--out", str(two)]) == 0
     assert main(["train", "--resume", str(two), "--generations", "4", "-q"]) == 0
     capsys.readouterr()
-    from mrpm_cli.runs.h5 import read_table
-
-    a, _ = read_table(one / "metrics.h5")
-    b, _ = read_table(two / "metrics.h5")
-    for key in a:
-        if key != "wall_time":
-            torch.testing.assert_close(torch.as_tensor(a[key]), torch.as_tensor(b[key]),
-                                       rtol=0, atol=0, equal_nan=True, msg=key)
+    a, b = read_table(one / "metrics.h5")[0], read_table(two / "metrics.h5")[0]
+    assert a.keys() == b.keys()
+    for key in a.keys() - {"wall_time"}:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
 @pytest.mark.parametrize("setting, message", [
