@@ -8,7 +8,9 @@ A generation, for the population methods:
    those episodes, so every DE comparison is between fitness from fresh, shared episodes
    (the noisy-fitness rule of SPEC §4). Every transition goes to the replay buffer.
 2. DE selection (Eq. 8's one-to-one greedy choice) makes the new population.
-3. MADDPG updates x_PG from the buffer (MRPM, MRPM-we, MADDPG).
+3. MADDPG updates x_PG from the buffer (MRPM, MRPM-we, MADDPG), and with
+   ``maddpg.demo_episodes`` also from a scripted teacher's fixed demonstrations, played
+   once before generation 0.
 4. Elite selection (MRPM): x_e, for each slot the actor with the best F_m, replaces the
    second-worst team; x_PG replaces the worst (MRPM-we: x_PG only).
 5. DE mutation and crossover make the next trials (Eqs. 7-8).
@@ -37,8 +39,8 @@ from ..rewards import variant_reward
 from ..scene import MRPE
 from ..scene.rollout import EpisodeResults, play
 from . import de
-from .elite import replace_weakest, select_elites
 from .buffer import ReplayBuffer
+from .elite import replace_weakest, select_elites
 from .maddpg import MADDPG
 from .returns import n_step_transitions
 
