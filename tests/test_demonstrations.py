@@ -1,15 +1,13 @@
 """Learning from a scripted teacher's demonstrations (maddpg.demo_episodes, bc_weight)."""
 
-import numpy as np
 import pytest
 import torch
 
-from mrpm_cli.cli.app import main
 from mrpm_cli.config import ConfigError, build_config
 from mrpm_cli.learners.maddpg import MADDPG, _Prepared
 from mrpm_cli.learners.buffer import Batch
 from mrpm_cli.learners.trainer import Trainer
-from mrpm_cli.runs.h5 import read_table
+from train_runs import assert_same, metrics, train, train_resume
 
 DEMO = ["train.method=mrpm", "maddpg.demo_episodes=6", "maddpg.demo_batch=8",
         "maddpg.bc_weight=1", "maddpg.batch_size=32"]
@@ -108,15 +106,10 @@ def test_cloning_pulls_the_actor_toward_the_teacher():
 def test_resume_with_demonstrations_equals_one_go(tmp_path, capsys):
     sets = [a for s in DEMO[1:] for a in ("--set", s)]
     one, two = tmp_path / "one", tmp_path / "two"
-    base = ["train", "--preset", "smoke", "-q", *sets]
-    assert main([*base, "--generations", "4", "--out", str(one)]) == 0
-    assert main([*base, "--generations", "2", "--out", str(two)]) == 0
-    assert main(["train", "--resume", str(two), "--generations", "4", "-q"]) == 0
-    capsys.readouterr()
-    a, b = read_table(one / "metrics.h5")[0], read_table(two / "metrics.h5")[0]
-    assert a.keys() == b.keys()
-    for key in a.keys() - {"wall_time"}:
-        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert train([*sets, "--generations", "4", "--out", str(one)], capsys)[0] == 0
+    assert train([*sets, "--generations", "2", "--out", str(two)], capsys)[0] == 0
+    assert train_resume(two, 4, capsys)[0] == 0
+    assert_same(metrics(one), metrics(two))
 
 
 @pytest.mark.parametrize("setting, message", [

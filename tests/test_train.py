@@ -12,26 +12,9 @@ import pytest
 
 from mrpm_cli.cli.app import main
 from mrpm_cli.runs.h5 import read_table
+from train_runs import assert_same, metrics, train, train_resume
 
 METHODS = ["mrpm", "mrpm-we", "maddpg", "de"]
-
-
-def train(args, capsys):
-    code = main(["train", "--preset", "smoke", "-q", *args])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def metrics(run):
-    cols, _ = read_table(run / "metrics.h5")
-    cols.pop("wall_time")
-    return cols
-
-
-def assert_same(a, b):
-    assert a.keys() == b.keys()
-    for key in a:
-        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -78,12 +61,6 @@ def test_resume_equals_one_go_and_same_seed_same_run(tmp_path, capsys):
     code, _, err = train_resume(two, 6, capsys)
     assert code == 0, err
     assert_same(metrics(one), metrics(two))
-
-
-def train_resume(run, generations, capsys):
-    code = main(["train", "--resume", str(run), "--generations", str(generations), "-q"])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_resume_after_a_lost_final_checkpoint_drops_and_redoes_rows(tmp_path, capsys):

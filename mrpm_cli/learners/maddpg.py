@@ -115,8 +115,7 @@ class MADDPG:
         return _Prepared(b, f(b.obs, frame), f(b.next_obs, next_frame), frame, next_frame,
                          f.actions_to_ego(b.actions, frame))
 
-    def _step(self, p: "_Prepared", generator: torch.Generator, n_demo: int = 0
-              ) -> dict[str, float]:
+    def _step(self, p: "_Prepared", generator: torch.Generator, n_demo: int) -> dict[str, float]:
         """One gradient step; the last ``n_demo`` rows of ``p`` are demonstrations."""
         cfg, b, f = self.cfg, p.batch, self.features
         live = b.mask.sum().clamp(min=1.0)
