@@ -133,8 +133,15 @@ class NetConfig:
     # Per intruder, every defender's predicted intercept time and the intruder's arrival
     # time appended to the inputs (policies/features.py). Off is the paper's input.
     intercept_inputs: bool = False
+    # A scripted defender (policies/scripted.py) whose action every actor's command is added
+    # to: the actor learns a residual on it (policies/prior.py). "none" is the paper's actor.
+    prior: str = "none"
 
     def validate(self) -> None:
+        from .policies.scripted import SCRIPTED
+
+        _require(self.prior == "none" or self.prior in SCRIPTED, f"unknown net.prior "
+                 f"'{self.prior}' (known: none, {', '.join(SCRIPTED)})")
         _require(self.layers >= 2, "net.layers must be at least 2")
         _require(self.actor_width >= 1 and self.critic_width >= 1, "net widths must be positive")
         _require(self.rel_pos_scale > 0, "net.rel_pos_scale must be positive")
@@ -271,6 +278,8 @@ class Config:
     def validate(self) -> "Config":
         for f in fields(self):
             getattr(self, f.name).validate()
+        _require(self.net.prior == "none" or not self.maddpg.demo_episodes,
+                 "maddpg.demo_episodes needs net.prior: none")
         return self
 
     def to_dict(self) -> dict[str, Any]:

@@ -16,6 +16,8 @@ joint observation and action of one step):
     horizon   (N,)                 the steps m from obs to next_obs (1, or up to
                                    ``maddpg.n_step`` for n-step returns; ``returns.py``):
                                    the TD target bootstraps with gamma^m
+    prior, next_prior (N, n_def, 5)  with ``with_prior`` only (``net.prior``): the
+                                   scripted prior's actions at obs and at next_obs
 
 Steps after an episode ended are not transitions: the caller leaves them out. Memory is
 4 bytes per value: about N * n_def * (2 obs_dim + 8) * 4 bytes.
@@ -31,11 +33,13 @@ __all__ = ["Batch", "ReplayBuffer"]
 
 Tensor = torch.Tensor
 _FIELDS = ("obs", "actions", "rewards", "next_obs", "done", "mask", "horizon")
+_PRIOR_FIELDS = ("prior", "next_prior")
 
 
 class Batch(NamedTuple):
     """A sample of transitions, every agent at the same indices (shapes as in the module doc,
-    with N = batch size); ``done`` and ``mask`` are float 0/1."""
+    with N = batch size); ``done`` and ``mask`` are float 0/1; ``prior`` and ``next_prior``
+    None without a prior."""
 
     obs: Tensor
     actions: Tensor
@@ -44,20 +48,24 @@ class Batch(NamedTuple):
     done: Tensor
     mask: Tensor
     horizon: Tensor
+    prior: Tensor | None = None
+    next_prior: Tensor | None = None
 
 
 class ReplayBuffer:
-    """Ring buffer of ``capacity`` transitions on ``device``; the newest ``capacity`` stay."""
+    """Ring buffer of ``capacity`` transitions on ``device``; the newest ``capacity`` stay.
+    ``with_prior`` adds the fields ``prior`` and ``next_prior``."""
 
     def __init__(self, capacity: int, n_def: int, obs_dim: int, act_dim: int = 5,
                  device: torch.device | str | None = None,
-                 dtype: torch.dtype = torch.float32) -> None:
+                 dtype: torch.dtype = torch.float32, with_prior: bool = False) -> None:
         if capacity < 1:
             raise ValueError("capacity must be at least 1")
         self.capacity, self.n_def, self.obs_dim, self.act_dim = capacity, n_def, obs_dim, act_dim
         self.device = torch.device(device) if device is not None else torch.device("cpu")
+        self.fields = _FIELDS + (_PRIOR_FIELDS if with_prior else ())
         shapes = self._shapes()
-        for name in _FIELDS:
+        for name in self.fields:
             setattr(self, name, torch.zeros((capacity,) + shapes[name], device=self.device,
                                             dtype=dtype))
         self.ptr = 0  # next row to write
@@ -67,20 +75,26 @@ class ReplayBuffer:
     def _shapes(self) -> dict[str, tuple[int, ...]]:
         n = self.n_def
         return {"obs": (n, self.obs_dim), "actions": (n, self.act_dim), "rewards": (n,),
-                "next_obs": (n, self.obs_dim), "done": (n,), "mask": (n,), "horizon": ()}
+                "next_obs": (n, self.obs_dim), "done": (n,), "mask": (n,), "horizon": (),
+                "prior": (n, self.act_dim), "next_prior": (n, self.act_dim)}
 
     def __len__(self) -> int:
         return self.size
 
     def add(self, obs: Tensor, actions: Tensor, rewards: Tensor, next_obs: Tensor,
-            done: Tensor, mask: Tensor, horizon: Tensor | None = None) -> None:
+            done: Tensor, mask: Tensor, horizon: Tensor | None = None,
+            prior: Tensor | None = None, next_prior: Tensor | None = None) -> None:
         """Append T transitions (leading axis T, shapes as in the module doc; ``horizon``
-        defaults to 1), wrapping around; if T > capacity only the last ``capacity`` are
-        kept."""
+        defaults to 1; ``prior`` and ``next_prior`` given exactly when the buffer holds
+        them), wrapping around; if T > capacity only the last ``capacity`` are kept."""
         if horizon is None:
             horizon = torch.ones(obs.shape[0], device=obs.device)
+        if (prior is not None) != ("prior" in self.fields) or (prior is None) != (next_prior is None):
+            raise ValueError("prior and next_prior go with a buffer made with_prior, and only there")
         data = {"obs": obs, "actions": actions, "rewards": rewards, "next_obs": next_obs,
                 "done": done, "mask": mask, "horizon": horizon}
+        if prior is not None:
+            data.update(prior=prior, next_prior=next_prior)
         shapes = self._shapes()
         T = obs.shape[0]
         for name, x in data.items():
@@ -106,12 +120,12 @@ class ReplayBuffer:
             raise ValueError("cannot sample from an empty replay buffer")
         idx = torch.randint(0, self.size, (batch_size,), generator=gen, device=gen.device)
         idx = idx.to(self.device)
-        return Batch(*(getattr(self, name)[idx] for name in _FIELDS))
+        return Batch(**{name: getattr(self, name)[idx] for name in self.fields})
 
     def state_dict(self) -> dict[str, Any]:
         """The filled rows (in storage order) and the ring position, for checkpoints."""
         state: dict[str, Any] = {name: getattr(self, name)[:self.size].clone()
-                                 for name in _FIELDS}
+                                 for name in self.fields}
         state.update(capacity=self.capacity, ptr=self.ptr, size=self.size, added=self.added)
         return state
 
@@ -122,7 +136,10 @@ class ReplayBuffer:
         size, shapes = int(state["size"]), self._shapes()
         if "horizon" not in state:  # checkpoints from before n-step returns: one-step rows
             state = {**state, "horizon": torch.ones(size)}
-        for name in _FIELDS:
+        for name in self.fields:
+            if name not in state:
+                raise ValueError(f"checkpoint buffer has no {name} (was the run made with "
+                                 f"another net.prior?)")
             x = state[name]
             if tuple(x.shape) != (size,) + shapes[name]:
                 raise ValueError(f"checkpoint buffer {name} has shape {tuple(x.shape)}, "

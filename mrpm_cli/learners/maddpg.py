@@ -13,6 +13,9 @@ defender, all n_def of each updated as one batched model.
   set of critics on the same targets and takes the smaller of the two target values;
   ``target_noise`` smooths the target actions; ``policy_delay`` d updates the actor and
   every target only at every d-th gradient step.
+- A scripted prior (``net.prior``; off by default, not in the paper): the actors' outputs
+  are residuals on the prior's actions stored with each row (``policies/prior.py``); the
+  targets and the actor loss add them before the critics see the actions.
 - Demonstrations (DDPGfD, Nair et al. 2018; off by default): with a fixed ``demos`` buffer
   (filled by the trainer from a scripted teacher), every step's sample is
   ``batch_size`` replay rows plus ``demo_batch`` demonstration rows. Both losses use all
@@ -31,6 +34,7 @@ from torch import Tensor
 from ..config import MADDPGConfig, NetConfig, SceneConfig
 from ..policies.features import ObservationFeatures
 from ..policies.networks import Critics, TeamActors, make_target, own_action_inputs, soft_update
+from ..policies.prior import add_residual
 from .buffer import Batch, ReplayBuffer
 
 PREPARE_CHUNK = 50  # gradient steps whose samples go through the input features at once
@@ -50,7 +54,7 @@ class _Prepared(NamedTuple):
     def slice(self, lo: int, hi: int) -> "_Prepared":
         rows = slice(lo, hi)
         cut = lambda x: None if x is None else x[rows]  # noqa: E731
-        return _Prepared(Batch(*(x[rows] for x in self.batch)), *(cut(x) for x in self[1:]))
+        return _Prepared(Batch(*(cut(x) for x in self.batch)), *(cut(x) for x in self[1:]))
 
 
 class MADDPG:
@@ -74,11 +78,14 @@ class MADDPG:
         self.critic_opt = torch.optim.Adam([p for c, _ in self.critic_pairs for p in c.parameters()],
                                            lr=cfg.lr_critic, fused=True)
         self.steps = 0  # gradient steps so far (for policy_delay)
-        self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, scene.obs_dim, device=device)
+        self.with_prior = net.prior != "none"  # actors are residuals on stored prior actions
+        self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, scene.obs_dim, device=device,
+                                   with_prior=self.with_prior)
         self.demos: ReplayBuffer | None = None  # fixed demonstrations, set by the trainer
 
     def explore(self, obs: Tensor, generator: torch.Generator) -> Tensor:
-        """x_PG's actions with Gaussian exploration noise, clipped to [0, 1]: (B, n_def, 5)."""
+        """x_PG's actions with Gaussian exploration noise, clipped to [0, 1]: (B, n_def, 5)
+        (under a prior, the residual that ``prior.with_prior`` adds to it)."""
         with torch.no_grad():
             a = self.actor.forward_team(obs, 0)
         noise = torch.randn(a.shape, generator=generator, device=generator.device)
@@ -101,8 +108,9 @@ class MADDPG:
             batch = self.buffer.sample(k * bs, generator)
             if n_demo:  # step j's rows: its bs replay rows, then its n_demo demonstrations
                 demo = self.demos.sample(k * n_demo, generator)
-                batch = Batch(*(torch.cat([x.unflatten(0, (k, bs)), d.unflatten(0, (k, n_demo))],
-                                          1).flatten(0, 1) for x, d in zip(batch, demo)))
+                batch = Batch(*(None if x is None else torch.cat(
+                    [x.unflatten(0, (k, bs)), d.unflatten(0, (k, n_demo))], 1).flatten(0, 1)
+                    for x, d in zip(batch, demo)))
             rows, n = self._prepare(batch), bs + n_demo
             losses += [self._step(rows.slice(j * n, (j + 1) * n), generator, n_demo)
                        for j in range(k)]
@@ -127,6 +135,8 @@ class MADDPG:
                 limit = 2.5 * cfg.target_noise
                 next_a = (next_a + (cfg.target_noise * noise.to(next_a.device)).clamp(-limit, limit)
                           ).clamp(0.0, 1.0)
+            if self.with_prior:
+                next_a = add_residual(b.next_prior, next_a)
             discount = cfg.gamma ** b.horizon[:, None]  # gamma^m, m = 1 but for n-step rows
             next_q = [t(p.next_obs, next_a, transformed=True, frame=p.next_frame)
                       for _, t in self.critic_pairs]
@@ -150,7 +160,10 @@ class MADDPG:
 
         logits = self.actor.forward_team(p.obs, 0, logits=True, transformed=True)
         # agent i's fresh action, as the critics see it (through the world frame, as played)
-        fresh = f.actions_to_ego(f.actions_to_world(torch.sigmoid(logits), p.frame), p.frame)
+        played = f.actions_to_world(torch.sigmoid(logits), p.frame)
+        if self.with_prior:
+            played = add_residual(b.prior, played)
+        fresh = f.actions_to_ego(played, p.frame)
         q_pi = self.critics(p.obs, own_action_inputs(p.ego_actions, fresh), transformed=True,
                             frame=p.frame, ego_actions=True)  # Eq. 9
         actor_loss = -(b.mask * q_pi).sum() / live

@@ -34,6 +34,7 @@ from torch import Tensor
 from .. import rng
 from ..config import Config
 from ..policies.networks import TeamActors, compose_flat, population_policy
+from ..policies.prior import make_prior, with_prior
 from ..policies.scripted import make_scripted
 from ..rewards import variant_reward
 from ..scene import MRPE
@@ -58,6 +59,7 @@ class Trainer:
         self.cfg, self.device = cfg, device
         self.method = cfg.train.method
         self.env = MRPE(cfg.scene, device)
+        self.prior = make_prior(cfg.net, cfg.scene)  # net.prior: the actors add to its actions
         self.gen = torch.Generator().manual_seed(cfg.train.seed)  # every learner draw
         self.uses_pop = self.method in POPULATION_METHODS
         self.uses_pg = self.method in GRADIENT_METHODS
@@ -98,12 +100,13 @@ class Trainer:
         fresh = rng.train_seeds(cfg.train.seed, g * (P * K + n_pg), P * K + n_pg, self.device)
         seeds = torch.cat([fresh[: P * K].repeat(2), fresh[P * K:]])  # trial i = parent i's
 
-        res = play(self.env, self._rollout_policy(n_pop), seeds, cfg.reward,
-                   record=self.uses_pg)
+        priors: list[Tensor] = []  # the prior's action at every step, under a prior
+        res = play(self.env, with_prior(self._rollout_policy(n_pop), self.prior, priors), seeds,
+                   cfg.reward, record=self.uses_pg)
         self.env_steps += int(res.final_state.end_step.sum())
         row: dict[str, float | Tensor] = {}
         if self.uses_pg:
-            self._store_transitions(res)
+            self._store_transitions(res, priors)
             row.update(self._pg_metrics(res, n_pop))
         else:
             row.update(pg_fitness=math.nan, pg_reward_full=math.nan, pg_success_rate=math.nan)
@@ -142,19 +145,32 @@ class Trainer:
 
         return policy
 
-    def _transitions(self, res: EpisodeResults) -> tuple[Tensor, ...]:
+    def _transitions(self, res: EpisodeResults, priors: list[Tensor] | None = None
+                     ) -> tuple[Tensor, ...]:
         """Every live step of every recorded episode as buffer rows (ReplayBuffer.add's
-        arguments), with its hindsight-final reward summed over ``maddpg.n_step`` steps."""
+        arguments), with its hindsight-final reward summed over ``maddpg.n_step`` steps;
+        under a prior, ``priors`` holds its action at every step played, and the rows get
+        those at obs and next_obs."""
         rec, terms, pg_cfg = res.record, res.terms, self.cfg.maddpg
         reward = variant_reward(terms, self.cfg.reward.variant)  # (B, K, n_def)
         live = terms.mask.any(-1)  # (B, K): steps with a running defender
+        obs = rec.obs
+        if self.prior is not None:  # the prior's action rides along with each observation
+            with torch.no_grad():
+                last = self.prior(res.final_state, rec.obs[:, -1])
+            obs = torch.cat([obs, torch.stack(priors + [last], 1)], -1)
         reward, next_obs, done, horizon = n_step_transitions(
-            rec.obs, reward, rec.terminal, live, pg_cfg.n_step, pg_cfg.gamma)
-        return (rec.obs[:, :-1][live], rec.actions[live], reward[live], next_obs[live],
+            obs, reward, rec.terminal, live, pg_cfg.n_step, pg_cfg.gamma)
+        rows = (obs[:, :-1][live], rec.actions[live], reward[live], next_obs[live],
                 done[live], terms.mask[live].float(), horizon[live])
+        if self.prior is None:
+            return rows
+        d = rec.obs.shape[-1]
+        return (rows[0][..., :d], *rows[1:3], rows[3][..., :d], *rows[4:],
+                rows[0][..., d:], rows[3][..., d:])
 
-    def _store_transitions(self, res: EpisodeResults) -> None:
-        self.pg.buffer.add(*self._transitions(res))
+    def _store_transitions(self, res: EpisodeResults, priors: list[Tensor]) -> None:
+        self.pg.buffer.add(*self._transitions(res, priors))
 
     def _play_demonstrations(self) -> int:
         """``maddpg.demo_teacher`` plays ``maddpg.demo_episodes`` training episodes of
@@ -237,7 +253,8 @@ class Trainer:
         actors.load_flat(teams)
         seeds = rng.train_seeds(cfg.train.seed, _TEST_SEEDS + self.tests * n, n, self.device)
         self.tests += 1
-        res = play(self.env, population_policy(actors), seeds.repeat(teams.shape[0]), cfg.reward)
+        res = play(self.env, with_prior(population_policy(actors), self.prior),
+                   seeds.repeat(teams.shape[0]), cfg.reward)
         fit = res.team_fitness.reshape(-1, n).mean(1)
         sr = res.success.reshape(-1, n).float().mean(1)
         damaged = res.damaged_intruders.reshape(-1, n).float().mean(1)

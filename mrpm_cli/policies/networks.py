@@ -33,6 +33,7 @@ from torch import nn
 
 from ..config import NetConfig, SceneConfig
 from .features import ObservationFeatures
+from .prior import PRIOR_INIT_SCALE
 
 __all__ = ["ACT_DIM", "Critics", "StackedMLP", "TeamActors", "compose_flat", "make_target",
            "own_action_inputs", "population_policy", "soft_update", "team_policy"]
@@ -166,10 +167,17 @@ class TeamActors(nn.Module):
     @classmethod
     def from_config(cls, n_teams: int, scene: SceneConfig, net: NetConfig,
                     device: DeviceLike = None, generator: torch.Generator | None = None) -> "TeamActors":
-        """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig`` (layers, actor_width)."""
-        return cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
-                   device=device, generator=generator,
-                   features=ObservationFeatures.from_config(scene, net, device))
+        """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig`` (layers, actor_width);
+        under a ``net.prior`` the last layer starts ``PRIOR_INIT_SCALE`` times as large."""
+        actors = cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
+                     device=device, generator=generator,
+                     features=ObservationFeatures.from_config(scene, net, device))
+        if net.prior != "none":
+            with torch.no_grad():
+                last = actors.mlp.layers - 1
+                actors.mlp.weight(last).mul_(PRIOR_INIT_SCALE)
+                actors.mlp.bias(last).mul_(PRIOR_INIT_SCALE)
+        return actors
 
     @property
     def agent_dim(self) -> int:

@@ -20,6 +20,7 @@ import yaml
 from ..config import Config, ConfigError, apply_override, from_dict
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
+from ..policies.prior import make_prior, with_prior
 from ..progress import bars_enabled, progress_bar, stderr
 from .checkpoint import CheckpointError, list_checkpoints, load_checkpoint, save_checkpoint
 from .folder import prepare_run_folder
@@ -163,7 +164,7 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
 
 def best_team_policy(run_dir: Path, device: torch.device, overrides=()):
     """A run's config (with ``section.key=value`` overrides) and x* as a noise-free scene
-    policy."""
+    policy (on top of its ``net.prior``, if any)."""
     cfg, team = load_best_team(run_dir, device)
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
@@ -173,7 +174,7 @@ def best_team_policy(run_dir: Path, device: torch.device, overrides=()):
         actors.load_flat(team.reshape(1, -1).to(device))
     except (ValueError, RuntimeError):
         raise ConfigError(f"{run_dir}/{BEST} does not fit the run's networks") from None
-    return cfg, team_policy(actors, 0)
+    return cfg, with_prior(team_policy(actors, 0), make_prior(cfg.net, cfg.scene))
 
 
 def load_best_team(run_dir: Path, device: torch.device) -> tuple[Config, torch.Tensor]:
