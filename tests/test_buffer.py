@@ -60,7 +60,8 @@ def test_sampling_is_seeded_and_empty_buffer_refuses():
     buf.add(**_transitions(0, 20))
     a = buf.sample(16, torch.Generator().manual_seed(1))
     b = buf.sample(16, torch.Generator().manual_seed(1))
-    assert all(torch.equal(x, y) for x, y in zip(a, b))
+    assert a.prior is None and a.next_prior is None  # a buffer without a prior
+    assert all(torch.equal(x, y) for x, y in zip(a[:7], b[:7]))
 
 
 def test_shapes_are_checked():

@@ -51,9 +51,9 @@ def test_trainer_stores_every_live_step_with_its_final_reward():
     trainer = Trainer(cfg, torch.device("cpu"))
     seen = {}
 
-    def spy(res):
+    def spy(res, priors):
         seen["res"] = res
-        Trainer._store_transitions(trainer, res)
+        Trainer._store_transitions(trainer, res, priors)
 
     trainer._store_transitions = spy
     trainer.step()
