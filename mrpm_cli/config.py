@@ -136,12 +136,14 @@ class NetConfig:
     # A scripted defender (policies/scripted.py) whose action every actor's command is added
     # to: the actor learns a residual on it (policies/prior.py). "none" is the paper's actor.
     prior: str = "none"
+    prior_scale: float = 1.0  # s: the played command is clip(c_prior + s c_actor) (prior.py)
 
     def validate(self) -> None:
         from .policies.scripted import SCRIPTED
 
         _require(self.prior == "none" or self.prior in SCRIPTED, f"unknown net.prior "
                  f"'{self.prior}' (known: none, {', '.join(SCRIPTED)})")
+        _require(self.prior_scale > 0, "net.prior_scale must be positive")
         _require(self.layers >= 2, "net.layers must be at least 2")
         _require(self.actor_width >= 1 and self.critic_width >= 1, "net widths must be positive")
         _require(self.rel_pos_scale > 0, "net.rel_pos_scale must be positive")

@@ -23,7 +23,10 @@ def test_the_commands_add_and_the_sum_is_clipped_to_norm_one():
                              [1.0, 0.0, 0.2, 0.2, 0.0]])  # (0, 1): the sum (1, 1) / sqrt 2
     s = 2 ** -0.5
     expected = torch.tensor([[0.8, 0.0, 0.0, 0.6, 0.3], [s, 0.0, 0.0, s, 0.0]])
-    torch.testing.assert_close(add_residual(prior, residual), expected)
+    torch.testing.assert_close(add_residual(prior, residual, 1.0), expected)
+    # at scale 0.5 the actor's (0, 1) moves the prior's (1, 0) to (1, 0.5) / |(1, 0.5)|
+    half = add_residual(prior[1:], residual[1:], 0.5)
+    torch.testing.assert_close(half[0, [0, 3]], torch.tensor([0.5, 1.0]) / 1.25 ** 0.5)
 
 
 def test_a_team_that_adds_nothing_plays_the_prior_exactly():
@@ -66,7 +69,7 @@ def test_buffer_rows_carry_the_prior_at_obs_and_at_next_obs():
     n = len(buf)
     obs, prior, next_prior = buf.obs[:n], buf.prior[:n], buf.next_prior[:n]
     with torch.no_grad():
-        expected = add_residual(prior, actor.forward_team(obs, 0))
+        expected = add_residual(prior, actor.forward_team(obs, 0), 1.0)
     torch.testing.assert_close(buf.actions[:n], expected, atol=1e-5, rtol=0)
     # rows are an episode's live steps in order: row r's next_obs is row r + m's obs
     m = buf.horizon[:n].long()
@@ -89,6 +92,7 @@ def test_resume_under_a_prior_equals_one_go(tmp_path, capsys):
 
 @pytest.mark.parametrize("sets, message", [
     (["net.prior=oracle"], "unknown net.prior 'oracle'"),
+    (["net.prior=assign", "net.prior_scale=0"], "net.prior_scale must be positive"),
     (["net.prior=assign", "maddpg.demo_episodes=4"], "maddpg.demo_episodes needs net.prior: none"),
 ])
 def test_bad_prior_settings(sets, message):

@@ -79,6 +79,7 @@ class MADDPG:
                                            lr=cfg.lr_critic, fused=True)
         self.steps = 0  # gradient steps so far (for policy_delay)
         self.with_prior = net.prior != "none"  # actors are residuals on stored prior actions
+        self.prior_scale = net.prior_scale
         self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, scene.obs_dim, device=device,
                                    with_prior=self.with_prior)
         self.demos: ReplayBuffer | None = None  # fixed demonstrations, set by the trainer
@@ -136,7 +137,7 @@ class MADDPG:
                 next_a = (next_a + (cfg.target_noise * noise.to(next_a.device)).clamp(-limit, limit)
                           ).clamp(0.0, 1.0)
             if self.with_prior:
-                next_a = add_residual(b.next_prior, next_a)
+                next_a = add_residual(b.next_prior, next_a, self.prior_scale)
             discount = cfg.gamma ** b.horizon[:, None]  # gamma^m, m = 1 but for n-step rows
             next_q = [t(p.next_obs, next_a, transformed=True, frame=p.next_frame)
                       for _, t in self.critic_pairs]
@@ -162,7 +163,7 @@ class MADDPG:
         # agent i's fresh action, as the critics see it (through the world frame, as played)
         played = f.actions_to_world(torch.sigmoid(logits), p.frame)
         if self.with_prior:
-            played = add_residual(b.prior, played)
+            played = add_residual(b.prior, played, self.prior_scale)
         fresh = f.actions_to_ego(played, p.frame)
         q_pi = self.critics(p.obs, own_action_inputs(p.ego_actions, fresh), transformed=True,
                             frame=p.frame, ego_actions=True)  # Eq. 9
