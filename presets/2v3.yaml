@@ -2,7 +2,8 @@
 # the interception value (sv_intercept, below). Learner values: a laptop budget (under an
 # hour on a 2-core machine), chosen in the trials of docs/learners.md. At this budget MRPM
 # beats greedy on 2v3 (SR 65 %, three seeds) but not assign (92 %) (docs/learners.md,
-# Status). The committed 2v3 sweeps (results/) ran before intercept_inputs (commit 1f164a7).
+# Status). The committed 2v3 sweeps (results/) ran before intercept_inputs (commit 1f164a7),
+# but for compare-2v3-intercept and compare-2v3-four-s0.
 scene:
   n_def: 2
   n_int: 3
