@@ -7,7 +7,7 @@ from mrpm_cli.config import ConfigError, build_config
 from mrpm_cli.learners.maddpg import MADDPG, _Prepared
 from mrpm_cli.learners.buffer import Batch
 from mrpm_cli.learners.trainer import Trainer
-from train_runs import assert_same, metrics, train, train_resume
+from train_runs import assert_resume_equals_one_go
 
 DEMO = ["train.method=mrpm", "maddpg.demo_episodes=6", "maddpg.demo_batch=8",
         "maddpg.bc_weight=1", "maddpg.batch_size=32"]
@@ -104,12 +104,7 @@ def test_cloning_pulls_the_actor_toward_the_teacher():
 
 
 def test_resume_with_demonstrations_equals_one_go(tmp_path, capsys):
-    sets = [a for s in DEMO[1:] for a in ("--set", s)]
-    one, two = tmp_path / "one", tmp_path / "two"
-    assert train([*sets, "--generations", "4", "--out", str(one)], capsys)[0] == 0
-    assert train([*sets, "--generations", "2", "--out", str(two)], capsys)[0] == 0
-    assert train_resume(two, 4, capsys)[0] == 0
-    assert_same(metrics(one), metrics(two))
+    assert_resume_equals_one_go(DEMO[1:], tmp_path, capsys)
 
 
 @pytest.mark.parametrize("setting, message", [

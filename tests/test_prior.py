@@ -11,7 +11,7 @@ from mrpm_cli.policies.prior import add_residual, make_prior, with_prior
 from mrpm_cli.policies.scripted import make_scripted
 from mrpm_cli.scene import MRPE
 from mrpm_cli.scene.rollout import play
-from train_runs import assert_same, metrics, train, train_resume
+from train_runs import assert_resume_equals_one_go
 
 PRIOR = ["net.prior=assign", "maddpg.batch_size=32"]
 
@@ -82,12 +82,7 @@ def test_buffer_rows_carry_the_prior_at_obs_and_at_next_obs():
 
 
 def test_resume_under_a_prior_equals_one_go(tmp_path, capsys):
-    sets = [a for s in PRIOR for a in ("--set", s)]
-    one, two = tmp_path / "one", tmp_path / "two"
-    assert train([*sets, "--generations", "4", "--out", str(one)], capsys)[0] == 0
-    assert train([*sets, "--generations", "2", "--out", str(two)], capsys)[0] == 0
-    assert train_resume(two, 4, capsys)[0] == 0
-    assert_same(metrics(one), metrics(two))
+    assert_resume_equals_one_go(PRIOR, tmp_path, capsys)
 
 
 @pytest.mark.parametrize("sets, message", [

@@ -28,3 +28,15 @@ def train_resume(run, generations, capsys):
     code = main(["train", "--resume", str(run), "--generations", str(generations), "-q"])
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def assert_resume_equals_one_go(settings, tmp_path, capsys):
+    """Smoke runs with ``--set`` ``settings``: 2 generations resumed to 4 give the metrics
+    of 4 in one go."""
+    sets = [a for s in settings for a in ("--set", s)]
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert train([*sets, "--generations", "4", "--out", str(one)], capsys)[0] == 0
+    assert train([*sets, "--generations", "2", "--out", str(two)], capsys)[0] == 0
+    code, _, err = train_resume(two, 4, capsys)
+    assert code == 0, err
+    assert_same(metrics(one), metrics(two))
