@@ -39,9 +39,16 @@ def n_step_transitions(obs: Tensor, rewards: Tensor, terminal: Tensor, live: Ten
         done = done | (use & term)
         alive = alive & ~term
         horizon = horizon + on.long()
-    steps = torch.arange(k, device=obs.device)[None, :] + horizon  # index of obs[s+m]
-    idx = steps.reshape(b, k, *([1] * (obs.dim() - 2))).expand(b, k, *obs.shape[2:])
-    return total, torch.gather(obs, 1, idx), done.float(), horizon.to(rewards.dtype)
+    return total, at_horizon(obs, horizon), done.float(), horizon.to(rewards.dtype)
+
+
+def at_horizon(x: Tensor, horizon: Tensor) -> Tensor:
+    """Per-step values of whole episodes (B, K+1, ...) taken m = ``horizon`` (B, K) steps
+    ahead of every step s: x[:, s+m] (B, K, ...), e.g. a transition's next_obs."""
+    b, k = horizon.shape
+    steps = torch.arange(k, device=x.device)[None, :] + horizon.long()  # index of x[s+m]
+    idx = steps.reshape(b, k, *([1] * (x.dim() - 2))).expand(b, k, *x.shape[2:])
+    return torch.gather(x, 1, idx)
 
 
 def _ahead(x: Tensor, j: int) -> Tensor:

@@ -43,7 +43,7 @@ from . import de
 from .buffer import ReplayBuffer
 from .elite import replace_weakest, select_elites
 from .maddpg import MADDPG
-from .returns import n_step_transitions
+from .returns import at_horizon, n_step_transitions
 
 POPULATION_METHODS = ("mrpm", "mrpm-we", "de")
 GRADIENT_METHODS = ("mrpm", "mrpm-we", "maddpg")
@@ -154,20 +154,16 @@ class Trainer:
         rec, terms, pg_cfg = res.record, res.terms, self.cfg.maddpg
         reward = variant_reward(terms, self.cfg.reward.variant)  # (B, K, n_def)
         live = terms.mask.any(-1)  # (B, K): steps with a running defender
-        obs = rec.obs
-        if self.prior is not None:  # the prior's action rides along with each observation
-            with torch.no_grad():
-                last = self.prior(res.final_state, rec.obs[:, -1])
-            obs = torch.cat([obs, torch.stack(priors + [last], 1)], -1)
         reward, next_obs, done, horizon = n_step_transitions(
-            obs, reward, rec.terminal, live, pg_cfg.n_step, pg_cfg.gamma)
-        rows = (obs[:, :-1][live], rec.actions[live], reward[live], next_obs[live],
+            rec.obs, reward, rec.terminal, live, pg_cfg.n_step, pg_cfg.gamma)
+        rows = (rec.obs[:, :-1][live], rec.actions[live], reward[live], next_obs[live],
                 done[live], terms.mask[live].float(), horizon[live])
         if self.prior is None:
             return rows
-        d = rec.obs.shape[-1]
-        return (rows[0][..., :d], *rows[1:3], rows[3][..., :d], *rows[4:],
-                rows[0][..., d:], rows[3][..., d:])
+        with torch.no_grad():  # the prior at the final observation, for bootstrapping there
+            last = self.prior(res.final_state, rec.obs[:, -1])
+        prior = torch.stack(priors + [last], 1)  # (B, K+1, n_def, 5), aligned with rec.obs
+        return rows + (prior[:, :-1][live], at_horizon(prior, horizon)[live])
 
     def _store_transitions(self, res: EpisodeResults, priors: list[Tensor]) -> None:
         self.pg.buffer.add(*self._transitions(res, priors))
