@@ -139,10 +139,7 @@ class NetConfig:
     prior_scale: float = 1.0  # s: the played command is clip(c_prior + s c_actor) (prior.py)
 
     def validate(self) -> None:
-        from .policies.scripted import SCRIPTED
-
-        _require(self.prior == "none" or self.prior in SCRIPTED, f"unknown net.prior "
-                 f"'{self.prior}' (known: none, {', '.join(SCRIPTED)})")
+        _require_scripted("net.prior", self.prior, also=("none",))
         _require(self.prior_scale > 0, "net.prior_scale must be positive")
         _require(self.layers >= 2, "net.layers must be at least 2")
         _require(self.actor_width >= 1 and self.critic_width >= 1, "net widths must be positive")
@@ -201,10 +198,7 @@ class MADDPGConfig:
         _require(self.demo_episodes >= 0 and self.demo_batch >= 1 and self.bc_weight >= 0,
                  "maddpg.demo_episodes and maddpg.bc_weight must not be negative, "
                  "maddpg.demo_batch must be positive")
-        from .policies.scripted import SCRIPTED  # here: scripted.py imports this module
-
-        _require(self.demo_teacher in SCRIPTED, f"unknown maddpg.demo_teacher "
-                 f"'{self.demo_teacher}' (known: {', '.join(SCRIPTED)})")
+        _require_scripted("maddpg.demo_teacher", self.demo_teacher)
 
 
 @dataclass(frozen=True)
@@ -286,6 +280,14 @@ class Config:
 
     def to_dict(self) -> dict[str, Any]:
         return _plain(dataclasses.asdict(self))
+
+
+def _require_scripted(key: str, name: str, also: tuple[str, ...] = ()) -> None:
+    """``name`` (setting ``key``) must be a scripted defender's, or one of ``also``."""
+    from .policies.scripted import SCRIPTED  # here: scripted.py imports this module
+
+    known = (*also, *SCRIPTED)
+    _require(name in known, f"unknown {key} '{name}' (known: {', '.join(known)})")
 
 
 def _require(ok: bool, message: str) -> None:
