@@ -133,14 +133,18 @@ class NetConfig:
     # Per intruder, every defender's predicted intercept time and the intruder's arrival
     # time appended to the inputs (policies/features.py). Off is the paper's input.
     intercept_inputs: bool = False
-    # A scripted defender (policies/scripted.py) whose action every actor's command is added
-    # to: the actor learns a residual on it (policies/prior.py). "none" is the paper's actor.
-    prior: str = "none"
-    prior_scale: float = 1.0  # s: the played command is clip(c_prior + s c_actor) (prior.py)
+    # Network structure (policies/networks.py): "mlp" is the paper's dense MLP on the whole
+    # input; "entity" an entity encoder, one MLP shared over the intruders and one over the
+    # other defenders, pooled (masked mean and max), then the MLP head: the same size for any
+    # team sizes, and a team trained on one case plays another
+    encoder: str = "mlp"
+    embed_width: int = 32  # units of the entity encoder's token embeddings
+    layer_norm: bool = False  # LayerNorm (no parameters) before every hidden ReLU
 
     def validate(self) -> None:
-        _require_scripted("net.prior", self.prior, also=("none",))
-        _require(self.prior_scale > 0, "net.prior_scale must be positive")
+        _require(self.encoder in ("mlp", "entity"),
+                 f"net.encoder must be 'mlp' or 'entity', not {self.encoder!r}")
+        _require(self.embed_width >= 1, "net.embed_width must be positive")
         _require(self.layers >= 2, "net.layers must be at least 2")
         _require(self.actor_width >= 1 and self.critic_width >= 1, "net widths must be positive")
         _require(self.rel_pos_scale > 0, "net.rel_pos_scale must be positive")
@@ -171,15 +175,14 @@ class MADDPGConfig:
     twin_critics: bool = False
     target_noise: float = 0.0
     policy_delay: int = 1
-    # Learning from demonstrations (Nair et al. 2018, DDPGfD; off in the paper): a scripted
-    # teacher plays demo_episodes training episodes once, into a fixed buffer of their own;
-    # each gradient step adds demo_batch of its rows to the sample, and with bc_weight > 0
-    # the actor is also pulled toward the teacher's action where its critic rates that
-    # action above the actor's own (the Q-filter)
-    demo_episodes: int = 0
-    demo_teacher: str = "assign"
-    demo_batch: int = 64
-    bc_weight: float = 0.0
+    # Exploration noise drawn once per x_PG episode, uniform in [noise_std_min, noise_std]
+    # (FastTD3's mixed noise); negative: every episode plays noise_std
+    noise_std_min: float = -1.0
+    # A distributional critic (C51, Bellemare et al. 2017) with this many atoms on
+    # [v_min, v_max]; 1 is the paper's scalar critic
+    critic_atoms: int = 1
+    v_min: float = -100.0
+    v_max: float = 100.0
 
     def validate(self) -> None:
         _require(0 <= self.gamma <= 1, "maddpg.gamma must be in [0, 1]")
@@ -195,10 +198,11 @@ class MADDPGConfig:
         _require(self.n_step >= 1, "maddpg.n_step must be at least 1")
         _require(self.target_noise >= 0, "maddpg.target_noise must not be negative")
         _require(self.policy_delay >= 1, "maddpg.policy_delay must be at least 1")
-        _require(self.demo_episodes >= 0 and self.demo_batch >= 1 and self.bc_weight >= 0,
-                 "maddpg.demo_episodes and maddpg.bc_weight must not be negative, "
-                 "maddpg.demo_batch must be positive")
-        _require_scripted("maddpg.demo_teacher", self.demo_teacher)
+        _require(self.noise_std_min <= self.noise_std,
+                 "maddpg.noise_std_min must not exceed maddpg.noise_std")
+        _require(self.critic_atoms == 1 or self.critic_atoms >= 3,
+                 "maddpg.critic_atoms must be 1 (a scalar critic) or at least 3")
+        _require(self.v_min < self.v_max, "maddpg.v_min must be below maddpg.v_max")
 
 
 @dataclass(frozen=True)
@@ -222,6 +226,9 @@ class TrainConfig:
     method: str = "mrpm"  # mrpm | mrpm-we | maddpg | de
     generations: int = 3_500_000  # the paper's; tuned presets give a laptop budget
     max_env_steps: int = 0  # stop early once this many scene steps were played (0: no cap)
+    # stop early once the generations took this many minutes of wall time (0: no cap; the
+    # time of the generations themselves, summed over resumes, as metrics.h5's wall_time)
+    max_minutes: float = 0.0
     # MADDPG alone also plays the 2 n_p K episodes the population plays in MRPM (with x_PG and
     # noise), so all gradient methods see equal environment steps per generation
     equal_episodes: bool = True
@@ -237,6 +244,7 @@ class TrainConfig:
         _require(self.method in METHODS,
                  f"train.method must be one of {', '.join(METHODS)}, not {self.method!r}")
         _require(self.max_env_steps >= 0, "train.max_env_steps must not be negative")
+        _require(self.max_minutes >= 0, "train.max_minutes must not be negative")
         for name in ("sync_every", "test_every", "test_episodes", "checkpoint_every",
                      "keep_checkpoints"):
             _require(getattr(self, name) >= 1, f"train.{name} must be at least 1")
@@ -274,20 +282,10 @@ class Config:
     def validate(self) -> "Config":
         for f in fields(self):
             getattr(self, f.name).validate()
-        _require(self.net.prior == "none" or not self.maddpg.demo_episodes,
-                 "maddpg.demo_episodes needs net.prior: none")
         return self
 
     def to_dict(self) -> dict[str, Any]:
         return _plain(dataclasses.asdict(self))
-
-
-def _require_scripted(key: str, name: str, also: tuple[str, ...] = ()) -> None:
-    """``name`` (setting ``key``) must be a scripted defender's, or one of ``also``."""
-    from .policies.scripted import SCRIPTED  # here: scripted.py imports this module
-
-    known = (*also, *SCRIPTED)
-    _require(name in known, f"unknown {key} '{name}' (known: {', '.join(known)})")
 
 
 def _require(ok: bool, message: str) -> None:

@@ -13,10 +13,10 @@ def _transitions(start: int, T: int) -> dict[str, torch.Tensor]:
     ids = torch.arange(start, start + T, dtype=torch.float32)
     agent = torch.arange(N_DEF, dtype=torch.float32)
     base = ids[:, None] * 10 + agent  # (T, n_def)
-    return {"obs": base[..., None].expand(T, N_DEF, OBS).clone(),
+    return {"inputs": base[..., None].expand(T, N_DEF, OBS).clone(),
             "actions": base[..., None].expand(T, N_DEF, 5).clone() + 0.5,
             "rewards": base.clone(),
-            "next_obs": base[..., None].expand(T, N_DEF, OBS).clone() + 1000,
+            "next_inputs": base[..., None].expand(T, N_DEF, OBS).clone() + 1000,
             "done": ((base.long() + ids[:, None].long()) % 7 == 0).float(),
             "mask": (base.long() % 2).float()}
 
@@ -39,15 +39,15 @@ def test_samples_are_aligned_across_agents_and_fields():
     buf.add(**_transitions(0, 40))
     b = buf.sample(64, torch.Generator().manual_seed(0))
     assert isinstance(b, Batch)
-    assert b.obs.shape == (64, N_DEF, OBS) and b.actions.shape == (64, N_DEF, 5)
+    assert b.inputs.shape == (64, N_DEF, OBS) and b.actions.shape == (64, N_DEF, 5)
     assert b.rewards.shape == b.mask.shape == (64, N_DEF) and b.done.shape == (64, N_DEF)
     ids = (b.rewards[:, 0] / 10).floor()
     agent = torch.arange(N_DEF, dtype=torch.float32)
     want = ids[:, None] * 10 + agent
     torch.testing.assert_close(b.rewards, want)
-    torch.testing.assert_close(b.obs[..., 0], want)
+    torch.testing.assert_close(b.inputs[..., 0], want)
     torch.testing.assert_close(b.actions[..., 0], want + 0.5)
-    torch.testing.assert_close(b.next_obs[..., 0], want + 1000)
+    torch.testing.assert_close(b.next_inputs[..., 0], want + 1000)
     torch.testing.assert_close(b.done, ((want.long() + ids[:, None].long()) % 7 == 0).float())
     torch.testing.assert_close(b.mask, (want.long() % 2).float())  # masks preserved
     assert ((b.mask == 0) | (b.mask == 1)).all() and (b.mask == 0).any()
@@ -60,7 +60,7 @@ def test_sampling_is_seeded_and_empty_buffer_refuses():
     buf.add(**_transitions(0, 20))
     a = buf.sample(16, torch.Generator().manual_seed(1))
     b = buf.sample(16, torch.Generator().manual_seed(1))
-    assert a.prior is None and a.next_prior is None  # a buffer without a prior
+    assert a.frame is None and a.next_frame is None  # a buffer without ego frames
     assert all(torch.equal(x, y) for x, y in zip(a[:7], b[:7]))
 
 
@@ -79,14 +79,13 @@ def test_state_dict_round_trip():
     other = ReplayBuffer(10, N_DEF, OBS)
     other.load_state_dict(state)
     assert (len(other), other.ptr, other.added) == (10, buf.ptr, 13)
-    for name in ("obs", "actions", "rewards", "next_obs", "done", "mask", "horizon"):
+    for name in ("inputs", "actions", "rewards", "next_inputs", "done", "mask", "horizon"):
         assert torch.equal(getattr(other, name), getattr(buf, name))
     assert (other.horizon == 1).all()  # add() without a horizon: one-step rows
-    # a checkpoint from before n-step returns (no horizon) loads as one-step rows
-    old = {k: v for k, v in state.items() if k != "horizon"}
-    older = ReplayBuffer(10, N_DEF, OBS)
-    older.load_state_dict(old)
-    assert torch.equal(older.rewards, buf.rewards) and (older.horizon == 1).all()
+    # a checkpoint of another layout (here: raw observations, before stored inputs) is refused
+    old = {("obs" if k == "inputs" else k): v for k, v in state.items()}
+    with pytest.raises(ValueError, match="no inputs"):
+        ReplayBuffer(10, N_DEF, OBS).load_state_dict(old)
     # a partly filled buffer, and continuing to add after loading
     part = ReplayBuffer(10, N_DEF, OBS)
     part.add(**_transitions(0, 4))
@@ -94,6 +93,20 @@ def test_state_dict_round_trip():
     again.load_state_dict(part.state_dict())
     part.add(**_transitions(4, 9))
     again.add(**_transitions(4, 9))
-    assert torch.equal(part.obs, again.obs) and again.ptr == part.ptr == 3
+    assert torch.equal(part.inputs, again.inputs) and again.ptr == part.ptr == 3
     with pytest.raises(ValueError):
         ReplayBuffer(11, N_DEF, OBS).load_state_dict(state)
+
+
+def test_frames_are_stored_with_an_ego_frame_and_only_then():
+    buf = ReplayBuffer(8, N_DEF, OBS, frame_dim=2)
+    t = _transitions(0, 5)
+    with pytest.raises(ValueError, match="frame"):
+        buf.add(**t)
+    frame = t["rewards"][..., None].expand(5, N_DEF, 2).clone()
+    buf.add(**t, frame=frame, next_frame=frame + 1)
+    b = buf.sample(32, torch.Generator().manual_seed(0))
+    torch.testing.assert_close(b.frame[..., 0], b.rewards)  # aligned with the row
+    torch.testing.assert_close(b.next_frame, b.frame + 1)
+    with pytest.raises(ValueError, match="frame"):
+        ReplayBuffer(8, N_DEF, OBS).add(**t, frame=frame, next_frame=frame)

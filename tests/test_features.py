@@ -78,20 +78,19 @@ def test_networks_with_features_equal_plain_networks_on_transformed_inputs(optio
     critics = Critics.from_config(scene, net, generator=torch.Generator().manual_seed(1))
     plain_a = TeamActors(3, 2, feats.out_dim, 3, 8)
     plain_a.load_flat(actors.flat())
-    plain_c = Critics(2, feats.out_dim, 3, 8)
-    plain_c.load_state_dict(critics.state_dict())  # no buffers: the transform is not state
-    obs, act = torch.rand(3, 7, 2, 50), torch.rand(7, 2, 5)
+    obs = torch.rand(3, 7, 2, 50)
     with torch.no_grad():
         torch.testing.assert_close(actors(obs), plain_a(feats(obs)))
         torch.testing.assert_close(actors.forward_team(obs[1], 1), plain_a.forward_team(feats(obs[1]), 1))
-        torch.testing.assert_close(critics(obs[0], act), plain_c(feats(obs[0]), act))
+        torch.testing.assert_close(actors.act(*feats.inputs(obs)), actors(obs))  # inputs made once
+    assert critics.in_dim == 2 * (feats.out_dim + 5)  # critics read the same inputs
     assert make_target(actors).features is not None
 
 
 def test_identity_features_leave_the_networks_plain():
     scene = SceneConfig(n_def=2, n_int=3)
     actors = TeamActors.from_config(1, scene, NetConfig(layers=3, actor_width=8, critic_width=8))
-    assert actors.features is None and actors.mlp.dims[0] == 50
+    assert actors.features is None and actors.net.dims[0] == 50
 
 
 def _obs_1v2_ego() -> torch.Tensor:
@@ -160,20 +159,15 @@ def test_ego_networks_equal_plain_networks_on_ego_inputs_and_commands(velocity_c
                     polar_inputs=True, ego_frame=True, velocity_commands=velocity_commands)
     f = ObservationFeatures.from_config(scene, net)
     actors = TeamActors.from_config(2, scene, net, generator=torch.Generator().manual_seed(0))
-    critics = Critics.from_config(scene, net, generator=torch.Generator().manual_seed(1))
-    plain_a, plain_c = TeamActors(2, 2, f.out_dim, 3, 8), Critics(2, f.out_dim, 3, 8)
+    plain_a = TeamActors(2, 2, f.out_dim, 3, 8)
     plain_a.load_flat(actors.flat())
-    plain_c.load_state_dict(critics.state_dict())
-    obs, act = torch.rand(2, 7, 2, 50), torch.rand(7, 2, 5)
+    obs = torch.rand(2, 7, 2, 50)
     frame = f.frame(obs)
+    x, frame_again = f.inputs(obs)
+    torch.testing.assert_close(frame_again, frame)
     with torch.no_grad():
         torch.testing.assert_close(actors(obs), f.actions_to_world(plain_a(f(obs)), frame))
-        torch.testing.assert_close(actors.forward_team(f(obs[1]), 1, transformed=True,
-                                                       frame=frame[1]), actors(obs)[1])
-        torch.testing.assert_close(critics(obs[0], act),
-                                   plain_c(f(obs[0]), f.actions_to_ego(act, frame[0])))
-    with pytest.raises(ValueError, match="frame"):
-        critics(f(obs[0]), act, transformed=True)
+        torch.testing.assert_close(actors.act(x[1:], frame[1:], slice(1, 2))[0], actors(obs)[1])
 
 
 def test_velocity_commands_by_hand():
@@ -254,3 +248,31 @@ def test_intercept_inputs_do_not_change_in_the_ego_frame():
     plain = ObservationFeatures.from_config(scene, NetConfig(intercept_inputs=True))
     ego = ObservationFeatures.from_config(scene, NetConfig(intercept_inputs=True, ego_frame=True))
     torch.testing.assert_close(ego(obs)[40:], plain(obs)[40:])
+
+
+@pytest.mark.parametrize("intercept", [False, True])
+def test_token_layout_is_the_flat_inputs_rearranged(intercept):
+    # the entity encoder's layout holds the same values as the flat one, token by token, and
+    # its tokens are views of it
+    scene = SceneConfig(n_def=3, n_int=4)
+    kw = dict(sort_intruders=True, polar_inputs=True, ego_frame=True, intercept_inputs=intercept)
+    flat = ObservationFeatures.from_config(scene, NetConfig(**kw))
+    tok = ObservationFeatures.from_config(scene, NetConfig(encoder="entity", **kw))
+    obs = torch.rand(6, 3, 70)
+    obs[..., 4::5] = (obs[..., 4::5] > 0.3).float()  # Run flags
+    a, b = flat.tokens(flat(obs)), tok.tokens(tok(obs))
+    for x, y in zip(a, b):
+        torch.testing.assert_close(x, y)
+    assert tok.out_dim == 10 + 4 * tok.int_dim + 2 * tok.mate_dim
+    assert tok.int_dim == 16 + (3 if intercept else 0) and tok.mate_dim == 16
+
+
+def test_intruder_tokens_by_hand():
+    # the 2v2 scene of test_intercept_inputs_by_hand: intruder 2's token ends in this
+    # defender's time 0.5, the other's 0.55 (the best of one) and the arrival 0.8
+    scene = SceneConfig(n_def=2, n_int=2)
+    f = ObservationFeatures.from_config(scene, NetConfig(encoder="entity", intercept_inputs=True))
+    own, ints, int_run, mates, mate_run = f.tokens(f(_obs_2v2_intercept()))
+    assert int_run.tolist() == [False, True] and mate_run.tolist() == [True]
+    torch.testing.assert_close(ints[1, -3:], torch.tensor([0.5, 0.55, 0.8]))
+    torch.testing.assert_close(own, torch.tensor([0.5, 0.5, 1.0, 0.0, 1.0] * 2))

@@ -2,10 +2,11 @@
 
 import copy
 
+import pytest
 import torch
 
 from mrpm_cli.config import build_config
-from mrpm_cli.learners.maddpg import MADDPG
+from mrpm_cli.learners.maddpg import MADDPG, project
 from mrpm_cli.learners.trainer import Trainer
 from mrpm_cli.rewards import variant_reward
 
@@ -40,8 +41,8 @@ def test_termination_cuts_the_bootstrap():
     m = _filled(0.0, done=1.0)
     batch = m.buffer.sample(16, torch.Generator().manual_seed(0))
     with torch.no_grad():
-        next_a = m.actor_target.forward_team(batch.next_obs, 0)
-        y = batch.rewards + CFG.maddpg.gamma * (1 - batch.done) * m.critic_target(batch.next_obs, next_a)
+        next_a = torch.sigmoid(m.actor_target.logits(batch.next_inputs[None])[0])
+        y = batch.rewards + CFG.maddpg.gamma * (1 - batch.done) * m.critic_target(batch.next_inputs, next_a)
     torch.testing.assert_close(y, batch.rewards)
 
 
@@ -51,9 +52,9 @@ def test_trainer_stores_every_live_step_with_its_final_reward():
     trainer = Trainer(cfg, torch.device("cpu"))
     seen = {}
 
-    def spy(res, priors):
+    def spy(res, record):
         seen["res"] = res
-        Trainer._store_transitions(trainer, res, priors)
+        Trainer._store_transitions(trainer, res, record)
 
     trainer._store_transitions = spy
     trainer.step()
@@ -63,8 +64,8 @@ def test_trainer_stores_every_live_step_with_its_final_reward():
     reward = variant_reward(res.terms, cfg.reward.variant)[live]
     torch.testing.assert_close(buf.rewards[: len(buf)], reward)
     torch.testing.assert_close(buf.mask[: len(buf)], res.terms.mask[live].float())
-    # the next observation of a stored step is the observation after it
-    torch.testing.assert_close(buf.next_obs[0], res.record.obs[0, 1])
+    # the next inputs of a stored step are those of the observation after it
+    torch.testing.assert_close(buf.next_inputs[0], res.record.obs[0, 1])
     # a time-limit cut is not a termination: no row ends unless a defender died or all
     # intruders were done
     assert int(buf.done[: len(buf)].sum()) == int(res.record.terminal[live].sum())
@@ -75,32 +76,49 @@ def test_n_step_rows_bootstrap_with_gamma_to_the_m():
     m.buffer.horizon[: len(m.buffer)] = 3.0
     batch = m.buffer.sample(CFG.maddpg.batch_size, torch.Generator().manual_seed(5))
     with torch.no_grad():
-        next_a = m.actor_target.forward_team(batch.next_obs, 0)
+        next_a = torch.sigmoid(m.actor_target.logits(batch.next_inputs[None])[0])
         y = batch.rewards + CFG.maddpg.gamma ** 3 * (1 - batch.done) * m.critic_target(
-            batch.next_obs, next_a)
-        q = m.critics(batch.obs, batch.actions)
+            batch.next_inputs, next_a)
+        q = m.critics(batch.inputs, batch.actions)
         want = (batch.mask * (q - y) ** 2).sum() / batch.mask.sum()
     got = m.update(torch.Generator().manual_seed(5))["critic_loss"]
     assert abs(got - float(want)) < 1e-5 * max(1.0, float(want))
 
 
-def test_prepared_chunks_give_the_same_steps_as_one_by_one(monkeypatch):
-    # samples drawn and featurised several steps at a time: the same losses and weights as
-    # one draw and one feature pass per step (ego frame on, chunk boundaries crossed)
-    import mrpm_cli.learners.maddpg as maddpg_module
-    cfg = build_config("smoke", overrides=["net.layers=2", "net.actor_width=8",
-                                           "net.critic_width=8", "maddpg.batch_size=16",
-                                           "net.ego_frame=true", "net.sort_intruders=true",
-                                           "net.polar_inputs=true"])
-    runs = []
-    for chunk in (1, 3):
-        monkeypatch.setattr(maddpg_module, "PREPARE_CHUNK", chunk)
-        trainer = Trainer(cfg, torch.device("cpu"))
-        trainer.step()  # fills the buffer
-        g = torch.Generator().manual_seed(7)
-        runs.append((trainer.pg.updates(7, g), [p.clone() for p in trainer.pg.critics.parameters()]))
-    assert runs[0][0] == runs[1][0]
-    assert all(torch.equal(p, q) for p, q in zip(runs[0][1], runs[1][1]))
+@pytest.mark.parametrize("sets", [["net.ego_frame=true", "net.sort_intruders=true",
+                                   "net.polar_inputs=true", "net.intercept_inputs=true",
+                                   "maddpg.n_step=3"],
+                                  ["net.ego_frame=true", "net.velocity_commands=true",
+                                   "net.encoder=entity", "net.polar_inputs=true"]])
+def test_stored_inputs_equal_recomputed_ones(sets):
+    # every row's inputs, next inputs and frames, as the rollout computed them, equal the
+    # features of the recorded observations; the stored actions are the played ones turned
+    # into the critics' frame
+    cfg = build_config("smoke", overrides=["train.method=maddpg", "maddpg.episodes_per_generation=3",
+                                           *sets])
+    trainer = Trainer(cfg, torch.device("cpu"))
+    seen = {}
+
+    def spy(res, record):
+        seen["res"] = res
+        Trainer._store_transitions(trainer, res, record)
+
+    trainer._store_transitions = spy
+    trainer.step()
+    res, buf, f = seen["res"], trainer.pg.buffer, trainer.features
+    live = res.terms.mask.any(-1)
+    n, m = len(buf), cfg.maddpg.n_step
+    x, frame = f.inputs(res.record.obs[:, :-1][live])
+    torch.testing.assert_close(buf.inputs[:n], x)
+    torch.testing.assert_close(buf.frame[:n], frame)
+    torch.testing.assert_close(buf.actions[:n], f.actions_to_ego(res.record.actions[live], frame))
+    # episode 0's rows come first; row r's next inputs are those m steps on (within it)
+    steps = int(live[0].sum())
+    x0, frame0 = f.inputs(res.record.obs[0])
+    for r in range(steps):
+        ahead = min(r + m, steps)
+        torch.testing.assert_close(buf.next_inputs[r], x0[ahead])
+        torch.testing.assert_close(buf.next_frame[r], frame0[ahead])
 
 
 def _episodes_played(monkeypatch, method: str, *sets: str) -> int:
@@ -137,7 +155,7 @@ def _td3(*sets: str) -> MADDPG:
     data = torch.Generator().manual_seed(1)
     T, nd, od = 64, cfg.scene.n_def, cfg.scene.obs_dim
     obs = torch.rand(T, nd, od, generator=data)
-    m.buffer.add(obs, torch.rand(T, nd, 5, generator=data), torch.rand(T, nd, generator=data),
+    m.buffer.add(obs, torch.rand(T, nd, 5, generator=data), torch.rand(T, nd, generator=data) * 5,
                  obs.flip(0), torch.zeros(T, nd), torch.ones(T, nd))
     return m
 
@@ -148,11 +166,12 @@ def test_twin_critics_regress_both_on_the_smaller_target():
         list(m.critics.parameters()))
     batch = m.buffer.sample(32, torch.Generator().manual_seed(5))
     with torch.no_grad():
-        next_a = m.actor_target.forward_team(batch.next_obs, 0)
-        q1, q2 = m.critic_target(batch.next_obs, next_a), m.twin_target(batch.next_obs, next_a)
+        next_a = torch.sigmoid(m.actor_target.logits(batch.next_inputs[None])[0])
+        q1, q2 = m.critic_target(batch.next_inputs, next_a), m.twin_target(batch.next_inputs, next_a)
         assert (q1 != q2).any()  # two independently initialised critics
         y = batch.rewards + m.cfg.gamma * torch.minimum(q1, q2)
-        expected = sum(((c(batch.obs, batch.actions) - y) ** 2).sum() for c in (m.critics, m.twins)) / 64
+        expected = sum(((c(batch.inputs, batch.actions) - y) ** 2).sum()
+                       for c in (m.critics, m.twins)) / 64
     stats = m.update(torch.Generator().manual_seed(5))  # the same rows as the sample above
     assert abs(stats["critic_loss"] - float(expected)) < 1e-4 * float(expected)
 
@@ -174,3 +193,38 @@ def test_policy_delay_updates_the_actor_every_second_step_and_resumes():
     assert torch.equal(m.actor.flat(), resumed.actor.flat())
     for p, q in zip(m.twin_target.parameters(), resumed.twin_target.parameters()):
         torch.testing.assert_close(p, q)
+
+
+def test_c51_projection_by_hand():
+    # support {0, 1, 2, 3, 4}; mass 0.5 on z = 1 and 0.5 on z = 3, r = 0.5, discount 0.5:
+    # Tz = 1.0 (on atom 1) and 2.0 (on atom 2); then r = 1.25: Tz = 1.75 -> 0.25 of its mass
+    # on atom 1 and 0.75 on atom 2, and 2.75 -> 0.25 on 2, 0.75 on 3; r = 10: all clipped to 4
+    support = torch.arange(5.0)
+    p = torch.tensor([[0.0, 0.5, 0.0, 0.5, 0.0]] * 3)
+    got = project(p, torch.tensor([0.5, 1.25, 10.0]), torch.tensor([0.5, 0.5, 0.5]), support)
+    want = torch.tensor([[0.0, 0.5, 0.5, 0.0, 0.0],
+                         [0.0, 0.125, 0.375 + 0.125, 0.375, 0.0],
+                         [0.0, 0.0, 0.0, 0.0, 1.0]])
+    torch.testing.assert_close(got, want)
+    # a terminal row (discount 0): everything on r itself, split between its atoms
+    got = project(p[:1], torch.tensor([2.5]), torch.tensor([0.0]), support)
+    torch.testing.assert_close(got, torch.tensor([[0.0, 0.0, 0.5, 0.5, 0.0]]))
+
+
+def test_distributional_critic_learns_a_constant_return():
+    # every row: reward 2, terminal. The critics' mean value goes to 2
+    cfg = build_config("smoke", overrides=["net.layers=2", "net.actor_width=8", "net.critic_width=16",
+                                           "maddpg.batch_size=64", "maddpg.critic_atoms=21",
+                                           "maddpg.v_min=-5", "maddpg.v_max=5",
+                                           "maddpg.twin_critics=true", "maddpg.lr_critic=0.01"])
+    g = torch.Generator().manual_seed(0)
+    m = MADDPG(cfg.scene, cfg.net, cfg.maddpg, torch.device("cpu"), g)
+    T, nd, od = 128, cfg.scene.n_def, cfg.scene.obs_dim
+    obs = torch.rand(T, nd, od, generator=g)
+    m.buffer.add(obs, torch.rand(T, nd, 5, generator=g), torch.full((T, nd), 2.0), obs,
+                 torch.ones(T, nd), torch.ones(T, nd))
+    first = m.update(g)
+    for _ in range(300):
+        last = m.update(g)
+    assert last["critic_loss"] < first["critic_loss"]
+    assert abs(last["q_mean"] - 2.0) < 0.2

@@ -42,7 +42,7 @@ def test_batched_forward_equals_per_team_per_agent_loop():
         assert got.shape == (P, 7, N_DEF, 5)
         for p in range(P):
             for i in range(N_DEF):
-                net = _linear_stack(actors.mlp, p * N_DEF + i, nn.Sigmoid())
+                net = _linear_stack(actors.net, p * N_DEF + i, nn.Sigmoid())
                 torch.testing.assert_close(got[p, :, i], net(obs[p, :, i]))
     assert ((got > 0) & (got < 1)).all()
 
@@ -62,7 +62,7 @@ def test_init_matches_linear_bounds_and_is_seeded():
     a, b, c = _actors(1), _actors(1), _actors(2)
     assert torch.equal(a.flat(), b.flat()) and not torch.equal(a.flat(), c.flat())
     bound = 1 / OBS ** 0.5
-    assert a.mlp.w0.abs().max() <= bound and a.mlp.w0.abs().max() > 0.9 * bound
+    assert a.net.w0.abs().max() <= bound and a.net.w0.abs().max() > 0.9 * bound
 
 
 def test_flat_round_trip_and_layout():
@@ -76,7 +76,7 @@ def test_flat_round_trip_and_layout():
     torch.testing.assert_close(actors.flat(), new, rtol=0, atol=0)
     # agent-major: slot i of team p is a contiguous block, starting with w0 row-major
     blk = new[2, 1 * d_agent:2 * d_agent]
-    torch.testing.assert_close(actors.mlp.w0[2 * N_DEF + 1].reshape(-1), blk[:OBS * WIDTH])
+    torch.testing.assert_close(actors.net.w0[2 * N_DEF + 1].reshape(-1), blk[:OBS * WIDTH])
     torch.testing.assert_close(actors.get_slot(2, 1), blk)
     with pytest.raises(ValueError):
         actors.load_flat(new[:, :-1])
@@ -130,12 +130,12 @@ def test_critic_shapes_and_equivalence():
     joint = torch.cat([obs.reshape(9, -1), act.reshape(9, -1)], dim=1)
     with torch.no_grad():
         for i in range(N_DEF):
-            torch.testing.assert_close(q[:, i], _linear_stack(critics.mlp, i, None)(joint)[:, 0])
+            torch.testing.assert_close(q[:, i], _linear_stack(critics.net, i, None)(joint)[:, 0])
     # per-critic actions: critic i sees agent i's fresh action, the others' buffer actions
     fresh = torch.rand(9, N_DEF, 5)
     mixed = own_action_inputs(act, fresh)
     assert mixed.shape == (N_DEF, 9, N_DEF, 5)
-    q_mixed = critics(obs, mixed)
+    q_mixed = critics(obs, act, own=fresh)
     for i in range(N_DEF):
         a_i = act.clone()
         a_i[:, i] = fresh[:, i]
@@ -162,6 +162,6 @@ def test_soft_update_math_and_frozen_target():
     torch.testing.assert_close(tgt.flat(), src.flat())
     c = Critics(N_DEF, OBS, 3, 8)
     ct = make_target(c)
-    c.mlp.w0.data.add_(1.0)
+    c.net.w0.data.add_(1.0)
     soft_update(ct, c, 0.5)
-    torch.testing.assert_close(ct.mlp.w0, c.mlp.w0 - 0.5)
+    torch.testing.assert_close(ct.net.w0, c.net.w0 - 0.5)

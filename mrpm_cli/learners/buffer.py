@@ -2,25 +2,28 @@
 
 Row k of every array is one scene step of one episode for all n_def defenders at once, so
 sampling a row samples every agent at the same index (the centralised critics need the
-joint observation and action of one step):
+joint observation and action of one step). Rows hold the *network inputs* of each
+observation (``policies/features.py``), computed once when the step was played, so an
+update is its networks' matrix products and nothing else:
 
-    obs       (N, n_def, obs_dim)  o_i^t
-    actions   (N, n_def, 5)        a_i^t (with the exploration noise actually played)
-    rewards   (N, n_def)           r_i^t
-    next_obs  (N, n_def, obs_dim)  o_i^{t+1}
-    done      (N, n_def)           1 where defender i's episode *terminated* at t+1: it was
-                                   damaged in this step, or every intruder is done; 0 at a
-                                   time-limit cut, so the TD target still bootstraps there
-    mask      (N, n_def)           1 for a defender running at t, 0 for a dead one; its
-                                   actor and critic losses are masked out
-    horizon   (N,)                 the steps m from obs to next_obs (1, or up to
-                                   ``maddpg.n_step`` for n-step returns; ``returns.py``):
-                                   the TD target bootstraps with gamma^m
-    prior, next_prior (N, n_def, 5)  with ``with_prior`` only (``net.prior``): the
-                                   scripted prior's actions at obs and at next_obs
+    inputs       (N, n_def, F)   features(o_i^t): what actors and critics read
+    actions      (N, n_def, 5)   a_i^t as played (exploration noise included), in the frame
+                                 the critics see it (the ego frame under ``net.ego_frame``)
+    rewards      (N, n_def)      r_i^t (summed over ``maddpg.n_step`` steps)
+    next_inputs  (N, n_def, F)   features(o_i^{t+m})
+    done         (N, n_def)      1 where defender i's episode *terminated* within the m
+                                 steps (damaged, or every intruder done); 0 at a time-limit
+                                 cut, so the TD target still bootstraps there
+    mask         (N, n_def)      1 for a defender running at t, 0 for a dead one; its
+                                 actor and critic losses are masked out
+    horizon      (N,)            m, the steps from inputs to next_inputs: the TD target
+                                 bootstraps with gamma^m (``returns.py``)
+    frame, next_frame (N, n_def, fd)  each defender's ego frame at t and t+m (fd = 2, 4 with
+                                 velocity commands, 0 without an ego frame): the actor's
+                                 command goes through it to become the played action
 
 Steps after an episode ended are not transitions: the caller leaves them out. Memory is
-4 bytes per value: about N * n_def * (2 obs_dim + 8) * 4 bytes.
+4 bytes per value: about N * n_def * (2 F + 2 fd + 8) * 4 bytes.
 """
 
 from __future__ import annotations
@@ -32,38 +35,40 @@ import torch
 __all__ = ["Batch", "ReplayBuffer"]
 
 Tensor = torch.Tensor
-_FIELDS = ("obs", "actions", "rewards", "next_obs", "done", "mask", "horizon")
-_PRIOR_FIELDS = ("prior", "next_prior")
 
 
 class Batch(NamedTuple):
-    """A sample of transitions, every agent at the same indices (shapes as in the module doc,
-    with N = batch size); ``done`` and ``mask`` are float 0/1; ``prior`` and ``next_prior``
-    None without a prior."""
+    """A sample of transitions, every agent at the same indices (shapes as in the module
+    doc, N = batch size); ``done`` and ``mask`` are float 0/1; ``frame`` and
+    ``next_frame`` are None without an ego frame."""
 
-    obs: Tensor
+    inputs: Tensor
     actions: Tensor
     rewards: Tensor
-    next_obs: Tensor
+    next_inputs: Tensor
     done: Tensor
     mask: Tensor
     horizon: Tensor
-    prior: Tensor | None = None
-    next_prior: Tensor | None = None
+    frame: Tensor | None = None
+    next_frame: Tensor | None = None
+
+
+FIELDS = Batch._fields
 
 
 class ReplayBuffer:
     """Ring buffer of ``capacity`` transitions on ``device``; the newest ``capacity`` stay.
-    ``with_prior`` adds the fields ``prior`` and ``next_prior``."""
+    ``in_dim`` is F, ``frame_dim`` fd (0: no frames stored)."""
 
-    def __init__(self, capacity: int, n_def: int, obs_dim: int, act_dim: int = 5,
-                 device: torch.device | str | None = None,
-                 dtype: torch.dtype = torch.float32, with_prior: bool = False) -> None:
+    def __init__(self, capacity: int, n_def: int, in_dim: int, frame_dim: int = 0,
+                 act_dim: int = 5, device: torch.device | str | None = None,
+                 dtype: torch.dtype = torch.float32) -> None:
         if capacity < 1:
             raise ValueError("capacity must be at least 1")
-        self.capacity, self.n_def, self.obs_dim, self.act_dim = capacity, n_def, obs_dim, act_dim
+        self.capacity, self.n_def, self.in_dim = capacity, n_def, in_dim
+        self.frame_dim, self.act_dim = frame_dim, act_dim
         self.device = torch.device(device) if device is not None else torch.device("cpu")
-        self.fields = _FIELDS + (_PRIOR_FIELDS if with_prior else ())
+        self.fields = FIELDS if frame_dim else FIELDS[:-2]
         shapes = self._shapes()
         for name in self.fields:
             setattr(self, name, torch.zeros((capacity,) + shapes[name], device=self.device,
@@ -73,30 +78,29 @@ class ReplayBuffer:
         self.added = 0  # transitions ever added (for logging)
 
     def _shapes(self) -> dict[str, tuple[int, ...]]:
-        n = self.n_def
-        return {"obs": (n, self.obs_dim), "actions": (n, self.act_dim), "rewards": (n,),
-                "next_obs": (n, self.obs_dim), "done": (n,), "mask": (n,), "horizon": (),
-                "prior": (n, self.act_dim), "next_prior": (n, self.act_dim)}
+        n, F, fd = self.n_def, self.in_dim, self.frame_dim
+        return {"inputs": (n, F), "actions": (n, self.act_dim), "rewards": (n,),
+                "next_inputs": (n, F), "done": (n,), "mask": (n,), "horizon": (),
+                "frame": (n, fd), "next_frame": (n, fd)}
 
     def __len__(self) -> int:
         return self.size
 
-    def add(self, obs: Tensor, actions: Tensor, rewards: Tensor, next_obs: Tensor,
+    def add(self, inputs: Tensor, actions: Tensor, rewards: Tensor, next_inputs: Tensor,
             done: Tensor, mask: Tensor, horizon: Tensor | None = None,
-            prior: Tensor | None = None, next_prior: Tensor | None = None) -> None:
+            frame: Tensor | None = None, next_frame: Tensor | None = None) -> None:
         """Append T transitions (leading axis T, shapes as in the module doc; ``horizon``
-        defaults to 1; ``prior`` and ``next_prior`` given exactly when the buffer holds
-        them), wrapping around; if T > capacity only the last ``capacity`` are kept."""
+        defaults to 1; the frames given exactly when the buffer stores them), wrapping
+        around; if T > capacity only the last ``capacity`` are kept."""
         if horizon is None:
-            horizon = torch.ones(obs.shape[0], device=obs.device)
-        if (prior is not None) != ("prior" in self.fields) or (prior is None) != (next_prior is None):
-            raise ValueError("prior and next_prior go with a buffer made with_prior, and only there")
-        data = {"obs": obs, "actions": actions, "rewards": rewards, "next_obs": next_obs,
-                "done": done, "mask": mask, "horizon": horizon}
-        if prior is not None:
-            data.update(prior=prior, next_prior=next_prior)
+            horizon = torch.ones(inputs.shape[0], device=inputs.device)
+        if (frame is not None) != bool(self.frame_dim) or (frame is None) != (next_frame is None):
+            raise ValueError("frame and next_frame go with a buffer made with a frame_dim, and only there")
+        data = dict(zip(FIELDS, (inputs, actions, rewards, next_inputs, done, mask, horizon,
+                                 frame, next_frame)))
+        data = {k: v for k, v in data.items() if k in self.fields}
         shapes = self._shapes()
-        T = obs.shape[0]
+        T = inputs.shape[0]
         for name, x in data.items():
             if tuple(x.shape) != (T,) + shapes[name]:
                 raise ValueError(f"{name} must be {(T,) + shapes[name]}, got {tuple(x.shape)}")
@@ -120,7 +124,7 @@ class ReplayBuffer:
             raise ValueError("cannot sample from an empty replay buffer")
         idx = torch.randint(0, self.size, (batch_size,), generator=gen, device=gen.device)
         idx = idx.to(self.device)
-        return Batch(**{name: getattr(self, name)[idx] for name in self.fields})
+        return Batch(**{name: getattr(self, name).index_select(0, idx) for name in self.fields})
 
     def state_dict(self) -> dict[str, Any]:
         """The filled rows (in storage order) and the ring position, for checkpoints."""
@@ -134,12 +138,10 @@ class ReplayBuffer:
         if state["capacity"] != self.capacity:
             raise ValueError(f"checkpoint buffer capacity {state['capacity']} != {self.capacity}")
         size, shapes = int(state["size"]), self._shapes()
-        if "horizon" not in state:  # checkpoints from before n-step returns: one-step rows
-            state = {**state, "horizon": torch.ones(size)}
         for name in self.fields:
             if name not in state:
-                raise ValueError(f"checkpoint buffer has no {name} (was the run made with "
-                                 f"another net.prior?)")
+                raise ValueError(f"checkpoint buffer has no {name} (a run from before stored "
+                                 f"network inputs, or with other net settings)")
             x = state[name]
             if tuple(x.shape) != (size,) + shapes[name]:
                 raise ValueError(f"checkpoint buffer {name} has shape {tuple(x.shape)}, "

@@ -8,9 +8,7 @@ A generation, for the population methods:
    those episodes, so every DE comparison is between fitness from fresh, shared episodes
    (the noisy-fitness rule of SPEC §4). Every transition goes to the replay buffer.
 2. DE selection (Eq. 8's one-to-one greedy choice) makes the new population.
-3. MADDPG updates x_PG from the buffer (MRPM, MRPM-we, MADDPG), and with
-   ``maddpg.demo_episodes`` also from a scripted teacher's fixed demonstrations, played
-   once before generation 0.
+3. MADDPG updates x_PG from the buffer (MRPM, MRPM-we, MADDPG).
 4. Elite selection (MRPM): x_e, for each slot the actor with the best F_m, replaces the
    second-worst team; x_PG replaces the worst (MRPM-we: x_PG only).
 5. DE mutation and crossover make the next trials (Eqs. 7-8).
@@ -21,6 +19,10 @@ episodes, as many as the population plays in MRPM, so MADDPG, MRPM-we and MRPM g
 environment steps as well as equal gradient updates per generation; DE plays the
 population's 2 n_p K without x_PG's. Environment steps count every scene step of training
 episodes (tests excluded), for every method alike.
+
+The network inputs (``policies/features.py``) of every step are computed once, in the
+rollout, for the whole batch: the population and x_PG act on them, and the buffer stores
+them with each row, so no update recomputes them.
 """
 
 from __future__ import annotations
@@ -33,14 +35,12 @@ from torch import Tensor
 
 from .. import rng
 from ..config import Config
+from ..policies.features import ObservationFeatures
 from ..policies.networks import TeamActors, compose_flat, population_policy
-from ..policies.prior import make_prior, with_prior
-from ..policies.scripted import make_scripted
 from ..rewards import variant_reward
 from ..scene import MRPE
 from ..scene.rollout import EpisodeResults, play
 from . import de
-from .buffer import ReplayBuffer
 from .elite import replace_weakest, select_elites
 from .maddpg import MADDPG
 from .returns import at_horizon, n_step_transitions
@@ -48,7 +48,6 @@ from .returns import at_horizon, n_step_transitions
 POPULATION_METHODS = ("mrpm", "mrpm-we", "de")
 GRADIENT_METHODS = ("mrpm", "mrpm-we", "maddpg")
 _TEST_SEEDS = 1 << 31  # test episodes use episode indices from here, after training's
-_DEMO_SEEDS = 3 << 30  # demonstration episodes (maddpg.demo_episodes) from here
 
 
 class Trainer:
@@ -59,7 +58,7 @@ class Trainer:
         self.cfg, self.device = cfg, device
         self.method = cfg.train.method
         self.env = MRPE(cfg.scene, device)
-        self.prior = make_prior(cfg.net, cfg.scene)  # net.prior: the actors add to its actions
+        self.features = ObservationFeatures.from_config(cfg.scene, cfg.net, device)
         self.gen = torch.Generator().manual_seed(cfg.train.seed)  # every learner draw
         self.uses_pop = self.method in POPULATION_METHODS
         self.uses_pg = self.method in GRADIENT_METHODS
@@ -68,7 +67,7 @@ class Trainer:
         if self.uses_pop:
             # parents and trials live in one stacked module of 2P teams: one forward pass
             self.pop_actors = TeamActors.from_config(2 * self.P, cfg.scene, cfg.net, device,
-                                                     self.gen)
+                                                     self.gen, self.features)
             self.pop = self.pop_actors.flat()[: self.P].clone()
             self.trial = de.ask(self.pop, self.gen, self.de_params)
             self.pop_actors.load_flat(torch.cat([self.pop, self.trial]))
@@ -81,8 +80,6 @@ class Trainer:
             self.pg = MADDPG(cfg.scene, cfg.net, cfg.maddpg, device, self.gen)
         self.generation = 0
         self.env_steps = 0
-        if self.uses_pg and cfg.maddpg.demo_episodes:
-            self.env_steps = self._play_demonstrations()
         self.grad_updates = 0
         self.wall_time = 0.0
         self.tests = 0
@@ -100,13 +97,13 @@ class Trainer:
         fresh = rng.train_seeds(cfg.train.seed, g * (P * K + n_pg), P * K + n_pg, self.device)
         seeds = torch.cat([fresh[: P * K].repeat(2), fresh[P * K:]])  # trial i = parent i's
 
-        priors: list[Tensor] = []  # the prior's action at every step, under a prior
-        res = play(self.env, with_prior(self._rollout_policy(n_pop), self.prior, priors), seeds,
-                   cfg.reward, record=self.uses_pg)
+        inputs: list[tuple[Tensor, Tensor | None]] = []  # every step's network inputs
+        res = play(self.env, self._rollout_policy(n_pop, inputs), seeds, cfg.reward,
+                   record=self.uses_pg)
         self.env_steps += int(res.final_state.end_step.sum())
         row: dict[str, float | Tensor] = {}
         if self.uses_pg:
-            self._store_transitions(res, priors)
+            self._store_transitions(res, inputs)
             row.update(self._pg_metrics(res, n_pop))
         else:
             row.update(pg_fitness=math.nan, pg_reward_full=math.nan, pg_success_rate=math.nan)
@@ -132,56 +129,57 @@ class Trainer:
                    wall_time=self.wall_time)
         return row
 
-    def _rollout_policy(self, n_pop: int):
-        pop_policy = population_policy(self.pop_actors) if self.uses_pop else None
+    def _rollout_policy(self, n_pop: int, record: list):
+        """The scene policy of one generation: the network inputs of the whole batch once per
+        step (appended to ``record``), the population's teams (noise-free) on the first
+        ``n_pop`` episodes, x_PG with per-episode exploration noise on the rest."""
+        n_pg = self.pg_episodes
+        noise = self.pg.noise_scales(n_pg, self.gen) if n_pg else None
 
         def policy(state, obs: Tensor) -> Tensor:
+            x, frame = self.features.inputs(obs)  # (B, n_def, F), (B, n_def, fd) or None
+            record.append((x, frame))
+            cut = lambda t, rows: None if t is None else t[rows]  # noqa: E731
             parts = []
             if n_pop:
-                parts.append(pop_policy(state, obs[:n_pop]))
+                P2 = self.pop_actors.n_teams
+                shape = (P2, n_pop // P2) + x.shape[1:]
+                fr = cut(frame, slice(None, n_pop))
+                a = self.pop_actors.act(x[:n_pop].reshape(shape),
+                                        None if fr is None else fr.reshape(shape[:3] + fr.shape[-1:]))
+                parts.append(a.reshape(n_pop, *a.shape[2:]))
             if obs.shape[0] > n_pop:
-                parts.append(self.pg.explore(obs[n_pop:], self.gen))
+                parts.append(self.pg.explore(x[n_pop:], cut(frame, slice(n_pop, None)), self.gen,
+                                             noise))
             return torch.cat(parts)
 
         return policy
 
-    def _transitions(self, res: EpisodeResults, priors: list[Tensor] | None = None
-                     ) -> tuple[Tensor, ...]:
+    def _transitions(self, res: EpisodeResults, record: list) -> tuple[Tensor, ...]:
         """Every live step of every recorded episode as buffer rows (ReplayBuffer.add's
-        arguments), with its hindsight-final reward summed over ``maddpg.n_step`` steps;
-        under a prior, ``priors`` holds its action at every step played, and the rows get
-        those at obs and next_obs."""
+        arguments), with its hindsight-final reward summed over ``maddpg.n_step`` steps and
+        the network inputs the rollout computed (``record``: one (inputs, frame) per step
+        played; those of the final observation are computed here)."""
         rec, terms, pg_cfg = res.record, res.terms, self.cfg.maddpg
         reward = variant_reward(terms, self.cfg.reward.variant)  # (B, K, n_def)
         live = terms.mask.any(-1)  # (B, K): steps with a running defender
-        reward, next_obs, done, horizon = n_step_transitions(
-            rec.obs, reward, rec.terminal, live, pg_cfg.n_step, pg_cfg.gamma)
-        rows = (rec.obs[:, :-1][live], rec.actions[live], reward[live], next_obs[live],
-                done[live], terms.mask[live].float(), horizon[live])
-        if self.prior is None:
+        last = self.features.inputs(rec.obs[:, -1])
+        x = torch.stack([r[0] for r in record] + [last[0]], 1)  # (B, K+1, n_def, F)
+        reward, next_x, done, horizon = n_step_transitions(
+            x, reward, rec.terminal, live, pg_cfg.n_step, pg_cfg.gamma)
+        actions = rec.actions
+        frames = None
+        if last[1] is not None:
+            frames = torch.stack([r[1] for r in record] + [last[1]], 1)  # (B, K+1, n_def, fd)
+            actions = self.features.actions_to_ego(actions, frames[:, :-1])  # as critics see them
+        rows = (x[:, :-1][live], actions[live], reward[live], next_x[live], done[live],
+                terms.mask[live].float(), horizon[live])
+        if frames is None:
             return rows
-        with torch.no_grad():  # the prior at the final observation, for bootstrapping there
-            last = self.prior(res.final_state, rec.obs[:, -1])
-        prior = torch.stack(priors + [last], 1)  # (B, K+1, n_def, 5), aligned with rec.obs
-        return rows + (prior[:, :-1][live], at_horizon(prior, horizon)[live])
+        return rows + (frames[:, :-1][live], at_horizon(frames, horizon)[live])
 
-    def _store_transitions(self, res: EpisodeResults, priors: list[Tensor]) -> None:
-        self.pg.buffer.add(*self._transitions(res, priors))
-
-    def _play_demonstrations(self) -> int:
-        """``maddpg.demo_teacher`` plays ``maddpg.demo_episodes`` training episodes of
-        their own seeds into x_PG's fixed demonstration buffer; returns their scene steps.
-        The same every time (so a resumed run rebuilds it rather than storing it)."""
-        cfg = self.cfg
-        teacher = make_scripted(cfg.maddpg.demo_teacher, cfg.scene)
-        seeds = rng.train_seeds(cfg.train.seed, _DEMO_SEEDS, cfg.maddpg.demo_episodes, self.device)
-        res = play(self.env, teacher, seeds, cfg.reward, record=True)
-        rows = self._transitions(res)
-        demos = ReplayBuffer(rows[0].shape[0], cfg.scene.n_def, cfg.scene.obs_dim,
-                             device=self.device)
-        demos.add(*rows)
-        self.pg.demos = demos
-        return int(res.final_state.end_step.sum())
+    def _store_transitions(self, res: EpisodeResults, record: list) -> None:
+        self.pg.buffer.add(*self._transitions(res, record))
 
     def _pg_metrics(self, res: EpisodeResults, n_pop: int) -> dict[str, float]:
         return {"pg_fitness": float(res.team_fitness[n_pop:].mean()),
@@ -245,12 +243,12 @@ class Trainer:
         intruders)."""
         cfg, n = self.cfg, self.cfg.train.test_episodes
         teams = self.candidates()
-        actors = TeamActors.from_config(teams.shape[0], cfg.scene, cfg.net, self.device)
+        actors = TeamActors.from_config(teams.shape[0], cfg.scene, cfg.net, self.device,
+                                        features=self.features)
         actors.load_flat(teams)
         seeds = rng.train_seeds(cfg.train.seed, _TEST_SEEDS + self.tests * n, n, self.device)
         self.tests += 1
-        res = play(self.env, with_prior(population_policy(actors), self.prior),
-                   seeds.repeat(teams.shape[0]), cfg.reward)
+        res = play(self.env, population_policy(actors), seeds.repeat(teams.shape[0]), cfg.reward)
         fit = res.team_fitness.reshape(-1, n).mean(1)
         sr = res.success.reshape(-1, n).float().mean(1)
         damaged = res.damaged_intruders.reshape(-1, n).float().mean(1)

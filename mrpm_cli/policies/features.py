@@ -37,11 +37,14 @@ the others [rho_ij (2), v_ij (2), Run_j], defenders first, then intruders.
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
 from ..config import NetConfig, SceneConfig
-from .scripted import accel_to_action, action_command, intercept_time
+from ..scene.geometry import first_argmin
+from .scripted import accel_to_action, action_command, cintercept_time
 
 Tensor = torch.Tensor
 
@@ -58,7 +61,7 @@ class ObservationFeatures(nn.Module):
                  sort_intruders: bool = False, polar_inputs: bool = False,
                  ego_frame: bool = False, center: tuple[float, float] = (0.5, 0.5),
                  velocity_gain: float | None = None, intercept: SceneConfig | None = None,
-                 device: torch.device | str | None = None) -> None:
+                 tokens: bool = False, device: torch.device | str | None = None) -> None:
         super().__init__()
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
         self.obs_dim = 2 * self.n_agents * BLOCK
@@ -77,8 +80,65 @@ class ObservationFeatures(nn.Module):
         self.register_buffer("origin", origin, persistent=False)
         self.intercept = intercept  # the scene whose speeds and sizes the times use
         others = 2 * (self.n_agents - 1)
-        self.out_dim = (self.obs_dim + (others * POLAR if self.polar_inputs else 0)
-                        + (n_int * (n_def + 1) if intercept is not None else 0))
+        self.flat_dim = (self.obs_dim + (others * POLAR if self.polar_inputs else 0)
+                         + (n_int * (n_def + 1) if intercept is not None else 0))
+        self._token_index(device)
+        # ``tokens``: the inputs laid out token by token (own, intruders, other defenders), so
+        # that ``tokens`` is a view; the entity encoder's layout
+        self.token_layout = bool(tokens)
+        self.out_dim = (self.own_dim + n_int * self.int_dim + (n_def - 1) * self.mate_dim
+                        if self.token_layout else self.flat_dim)
+
+    def _token_index(self, device) -> None:
+        """Where each entity token's values sit in the network input (``tokens``)."""
+        N, nd = self.n_agents, self.n_def
+
+        def block(b: int) -> list[int]:  # an agent's block in both halves, then its polar values
+            idx = [h * N * BLOCK + b * BLOCK + v for h in range(2) for v in range(BLOCK)]
+            if self.polar_inputs and b > 0:
+                idx += [self.obs_dim + (h * (N - 1) + b - 1) * POLAR + c
+                        for h in range(2) for c in range(POLAR)]
+            return idx
+
+        self.register_buffer("_own_idx", torch.tensor(block(0), device=device), persistent=False)
+        self.register_buffer("_int_idx", torch.tensor([block(b) for b in range(nd, N)],
+                                                      device=device), persistent=False)
+        self.register_buffer("_mate_idx", torch.tensor(
+            [block(b) for b in range(1, nd)], dtype=torch.long, device=device).reshape(
+            nd - 1, len(block(1))), persistent=False)
+        self.own_dim = BLOCK * 2
+        self.mate_dim = self._int_idx.shape[1]
+        self.int_dim = self.mate_dim + (3 if self.intercept is not None else 0)
+
+    def tokens(self, x: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Network inputs (..., out_dim) -> the entity encoder's tokens: own (..., own_dim),
+        intruders (..., n_int, int_dim) and whether each runs (..., n_int), other defenders
+        (..., n_def - 1, mate_dim) and whether each runs. An intruder token holds its blocks
+        of both halves, its polar values and, with intercept inputs, this defender's
+        intercept time, the other defenders' best and the arrival time: values that do not
+        depend on the team sizes."""
+        run_at = BLOCK + 4  # the current half's Run value in a token
+        if self.token_layout:  # views of the inputs
+            a, b = self.own_dim, self.own_dim + self.n_int * self.int_dim
+            own = x[..., :a]
+            ints = x[..., a:b].unflatten(-1, (self.n_int, self.int_dim))
+            mates = x[..., b:].unflatten(-1, (self.n_def - 1, self.mate_dim))
+        else:
+            own = x[..., self._own_idx]
+            ints = x[..., self._int_idx]
+            mates = x[..., self._mate_idx]
+            if self.intercept is not None:
+                ints = torch.cat([ints, self._token_times(
+                    x[..., -self.n_int * (self.n_def + 1):].unflatten(-1, (self.n_int, -1)))], -1)
+        return own, ints, ints[..., run_at] > 0.5, mates, mates[..., run_at] > 0.5
+
+    def _token_times(self, t: Tensor) -> Tensor:
+        """Intercept inputs (..., n_int, n_def + 1) -> per intruder, this defender's time, the
+        other defenders' best and the arrival time (..., n_int, 3)."""
+        nd = self.n_def
+        never = torch.full_like(t[..., 0], self.intercept.horizon / TIME_UNIT)
+        best_mate = t[..., 1:nd].amin(-1) if nd > 1 else never
+        return torch.stack([t[..., 0], best_mate, t[..., nd]], -1)
 
     @classmethod
     def from_config(cls, scene: SceneConfig, net: NetConfig,
@@ -88,12 +148,13 @@ class ObservationFeatures(nn.Module):
                 else None)
         intercept = scene if net.intercept_inputs else None
         return cls(scene.n_def, scene.n_int, net.rel_pos_scale, net.sort_intruders,
-                   net.polar_inputs, net.ego_frame, center, gain, intercept, device)
+                   net.polar_inputs, net.ego_frame, center, gain, intercept,
+                   net.encoder == "entity", device)
 
     @property
     def is_identity(self) -> bool:
         return (self.rel_pos_scale == 1.0 and not self.sort_intruders and not self.polar_inputs
-                and not self.ego_frame and self.intercept is None)
+                and not self.ego_frame and self.intercept is None and not self.token_layout)
 
     def frame(self, obs: Tensor) -> Tensor | None:
         """(..., obs_dim) -> (..., 2): the unit vector from the defender to its nearest
@@ -102,19 +163,22 @@ class ObservationFeatures(nn.Module):
         ``ego_frame``. Constant for gradients."""
         if not self.ego_frame:
             return None
-        current = obs.detach().reshape(*obs.shape[:-1], 2, self.n_agents, BLOCK)[..., 1, :, :]
-        now = current[..., self.n_def:, :]
-        key = _intruder_key(now)
-        nearest = key.argmin(-1, keepdim=True)  # (..., 1)
-        rel = torch.gather(now[..., :2], -2, nearest.unsqueeze(-1).expand(*nearest.shape, 2))
-        rel = rel.squeeze(-2)
-        norm = rel.norm(dim=-1, keepdim=True)
-        found = key.gather(-1, nearest).isfinite() & (norm > 0)
-        axis = torch.where(found, rel / norm.clamp_min(1e-12), torch.tensor([1.0, 0.0],
-                           dtype=obs.dtype, device=obs.device).expand_as(rel))
+        return self.inputs(obs, frame_only=True)[1]
+
+    def _frame_bl(self, x: Tensor) -> Tensor:
+        """Batch-last observations (2, N, 5, R) -> the frame, batch-last (2 or 4, R)."""
+        now = x[1, self.n_def:]  # (n_int, 5, R)
+        d2 = now[:, 0] * now[:, 0] + now[:, 1] * now[:, 1]
+        key = torch.where(now[:, 4] > 0.5, d2, torch.full_like(d2, float("inf")))
+        nearest = first_argmin(key, 0)  # (R,)
+        rel = now[:, :2].gather(0, nearest[None, None].expand(1, 2, -1))[0]  # (2, R)
+        norm = torch.sqrt(rel[0] * rel[0] + rel[1] * rel[1])
+        found = key.gather(0, nearest[None])[0].isfinite() & (norm > 0)
+        inv = torch.where(found, 1.0 / norm.clamp_min(1e-12), torch.zeros_like(norm))
+        axis = torch.stack([torch.where(found, rel[0] * inv, torch.ones_like(norm)), rel[1] * inv])
         if self.velocity_gain is None:
             return axis
-        return torch.cat([axis, current[..., 0, 2:4]], -1)  # and the own velocity
+        return torch.cat([axis, x[1, 0, 2:4]], 0)  # and the own velocity
 
     def actions_to_world(self, actions: Tensor, frame: Tensor | None) -> Tensor:
         """Ego-frame actions (..., 5) -> the scene's world-frame actions (identity without
@@ -136,71 +200,108 @@ class ObservationFeatures(nn.Module):
 
     def forward(self, obs: Tensor, frame: Tensor | None = None) -> Tensor:
         """``frame``: ``self.frame(obs)`` when the caller has it already."""
+        return self.inputs(obs, frame)[0]
+
+    def inputs(self, obs: Tensor, frame: Tensor | None = None, frame_only: bool = False
+               ) -> tuple[Tensor, Tensor | None]:
+        """(network inputs (..., out_dim), ego frame (..., 2 or 4) or None) in one pass.
+
+        Computed batch-last, as the scene's kernels are: the rows are moved to the innermost
+        axis, where torch's CPU kernels vectorise, every value is one contiguous (R,) slice,
+        and the result is moved back once."""
         if self.is_identity:
-            return obs
+            return obs, None
         lead = obs.shape[:-1]
-        o = obs.reshape(*lead, 2, self.n_agents, BLOCK)
-        times = None if self.intercept is None else self._intercept_times(o[..., 1, :, :])
+        R = math.prod(lead)
+        x = obs.detach().reshape(R, self.obs_dim).T.reshape(2, self.n_agents, BLOCK, R)
+        if frame is None and self.ego_frame:
+            fr = self._frame_bl(x)
+            frame = fr.T.reshape(*lead, -1)
+            if frame_only:
+                return obs, frame
+        elif frame is not None:
+            fr = frame.reshape(R, -1).T  # (2 or 4, R)
+        fx, fy = (fr[0], fr[1]) if frame is not None else (None, None)
+        out = torch.empty(self.flat_dim, R, dtype=obs.dtype, device=obs.device)
+        blocks = out[:self.obs_dim].view(2, self.n_agents, BLOCK, R)
+        px, py, vx, vy, run = x[:, :, 0], x[:, :, 1], x[:, :, 2], x[:, :, 3], x[:, :, 4]  # (2, N, R)
+        if self.intercept is not None:
+            times = self._intercept_times_bl(x[1])  # (n_int, n_def + 1, R)
         if self.ego_frame:
-            o = self._in_ego_frame(o, self.frame(obs) if frame is None else frame)
+            px = px - self.origin[:, 0].to(obs.dtype)[None, :, None]
+            py = py - self.origin[:, 1].to(obs.dtype)[None, :, None]
+            px, py = fx * px + fy * py, fx * py - fy * px  # into the frame of (fx, fy)
+            vx, vy = fx * vx + fy * vy, fx * vy - fy * vx
+        blocks[:, :, 0], blocks[:, :, 1], blocks[:, :, 2], blocks[:, :, 3] = px, py, vx, vy
+        blocks[:, :, 4] = run
         if self.rel_pos_scale != 1.0:
-            o = o * self.scale
+            blocks[:, 1:, :2] *= self.rel_pos_scale
         if self.sort_intruders and self.n_int > 1:
-            o, times = self._sorted(o, times)
-        parts = [o.reshape(*lead, self.obs_dim)]
+            rank = self._ranks(x[1, self.n_def:])  # (n_int, R): each intruder's place
+            ints = blocks[:, self.n_def:]  # (2, n_int, 5, R)
+            ints.copy_(torch.empty_like(ints).scatter_(
+                1, rank[None, :, None].expand_as(ints), ints))
+            if self.intercept is not None:
+                times = torch.empty_like(times).scatter_(0, rank[:, None].expand_as(times), times)
+        at = self.obs_dim
         if self.polar_inputs:
-            rel = o[..., 1:, :2]  # (..., 2, N-1, 2), already scaled
-            dist = rel.norm(dim=-1, keepdim=True)
-            unit = torch.where(dist > 0, rel / dist.clamp_min(1e-12), torch.zeros_like(rel))
-            parts.append(torch.cat([dist, unit], dim=-1).reshape(*lead, -1))
-        if times is not None:
-            parts.append(times.reshape(*lead, -1))
-        return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
+            rel = blocks[:, 1:, :2]  # (2, N-1, 2, R), already turned and scaled
+            dist = torch.sqrt(rel[:, :, 0] * rel[:, :, 0] + rel[:, :, 1] * rel[:, :, 1])
+            inv = torch.where(dist > 0, 1.0 / dist.clamp_min(1e-12), torch.zeros_like(dist))
+            polar = out[at:at + 2 * (self.n_agents - 1) * POLAR].view(2, self.n_agents - 1, POLAR, R)
+            polar[:, :, 0] = dist
+            polar[:, :, 1:] = rel * inv[:, :, None]
+            at += polar[..., 0].numel()
+        if self.intercept is not None:
+            out[at:] = times.reshape(-1, R)
+        if self.token_layout:
+            out = self._as_tokens(out, times if self.intercept is not None else None)
+        return out.T.reshape(*lead, self.out_dim), frame
 
-    def _intercept_times(self, now: Tensor) -> Tensor:
-        """The current half's blocks (..., N, 5), world frame, unscaled -> (..., n_int,
-        n_def + 1): per intruder, each defender's intercept time (own first) and the
-        intruder's arrival time, as min(t, T) / TIME_UNIT."""
+    def _as_tokens(self, out: Tensor, times: Tensor | None) -> Tensor:
+        """Flat inputs, batch-last (flat_dim, R) -> the token layout (out_dim, R)."""
+        R = out.shape[-1]
+        ints = out[self._int_idx.reshape(-1)].view(self.n_int, -1, R)
+        if times is not None:
+            ints = torch.cat([ints, self._token_times(times.movedim(-1, 0)).movedim(0, -1)], 1)
+        return torch.cat([out[self._own_idx], ints.reshape(-1, R),
+                          out[self._mate_idx.reshape(-1)]])
+
+    def _ranks(self, now: Tensor) -> Tensor:
+        """Intruder blocks of the current half, batch-last (n_int, 5, R) -> each intruder's
+        place (n_int, R) when ordered by distance, running ones first, ties by slot."""
+        d2 = now[:, 0] * now[:, 0] + now[:, 1] * now[:, 1]
+        key = torch.where(now[:, 4] > 0.5, d2, torch.full_like(d2, float("inf")))  # (n_int, R)
+        before = key[None, :] < key[:, None]  # [j, k]: intruder k comes before j
+        ties = (key[None, :] == key[:, None]) & torch.ones(
+            self.n_int, self.n_int, dtype=torch.bool, device=now.device).tril(-1)[:, :, None]
+        return (before | ties).sum(1)
+
+    def _intercept_times_bl(self, now: Tensor) -> Tensor:
+        """The current half's blocks, batch-last (N, 5, R), world frame, unscaled ->
+        (n_int, n_def + 1, R): per intruder, each defender's intercept time (own first) and
+        the intruder's arrival time, as min(t, T) / TIME_UNIT."""
         m, nd = self.intercept, self.n_def
-        own = now[..., 0, :]
-        own_vel = own[..., 2:4] * m.def_v_max
-        mates = now[..., 1:nd, :]
-        ints = now[..., nd:, :]
-        # each defender's position and velocity relative to / as seen from this one
-        start = torch.cat([torch.zeros_like(own[..., None, :2]), mates[..., :2]], -2) * m.arena
-        vel = torch.cat([own_vel[..., None, :], mates[..., 2:4] * m.def_v_max + own_vel[..., None, :]], -2)
-        d_run = torch.cat([torch.ones_like(own[..., None, 4]), mates[..., 4]], -1) > 0.5
-        i_pos = ints[..., :2] * m.arena  # relative to this defender
-        i_vel = ints[..., 2:4] * m.def_v_max + own_vel[..., None, :]
-        i_run = ints[..., 4] > 0.5
-        tau = intercept_time(i_pos[..., None, :, :] - start[..., :, None, :], i_vel[..., None, :, :],
-                             vel[..., :, None, :], m.def_v_max, m.def_a_max)  # (..., nd, n_int)
-        tau = torch.where(d_run[..., :, None] & i_run[..., None, :], tau,
-                          torch.full_like(tau, m.horizon))
-        from_center = own[..., None, :2] * m.arena - self.origin[0].to(now.dtype) * m.arena + i_pos
-        arrive = ((from_center.norm(dim=-1) - m.region_radius) / m.int_v_max).clamp(min=0)
+        A, V = m.arena, m.def_v_max
+        own_vx, own_vy = now[0, 2] * V, now[0, 3] * V  # (R,)
+        # each defender's position relative to this one and its velocity: (nd, R)
+        sx = torch.cat([torch.zeros_like(now[:1, 0]), now[1:nd, 0]]) * A
+        sy = torch.cat([torch.zeros_like(now[:1, 0]), now[1:nd, 1]]) * A
+        wx = torch.cat([own_vx[None], now[1:nd, 2] * V + own_vx])
+        wy = torch.cat([own_vy[None], now[1:nd, 3] * V + own_vy])
+        d_run = torch.cat([torch.ones_like(now[:1, 4]), now[1:nd, 4]]) > 0.5
+        ix, iy = now[nd:, 0] * A, now[nd:, 1] * A  # (n_int, R), relative to this defender
+        ux, uy = now[nd:, 2] * V + own_vx, now[nd:, 3] * V + own_vy
+        i_run = now[nd:, 4] > 0.5
+        tau = cintercept_time(ix[None] - sx[:, None], iy[None] - sy[:, None], ux[None], uy[None],
+                              wx[:, None], wy[:, None], V, m.def_a_max)  # (nd, n_int, R)
+        tau = torch.where(d_run[:, None] & i_run[None], tau, torch.full_like(tau, m.horizon))
+        cx = now[0, 0] * A - self.origin[0, 0].to(now.dtype) * A + ix
+        cy = now[0, 1] * A - self.origin[0, 1].to(now.dtype) * A + iy
+        arrive = ((torch.sqrt(cx * cx + cy * cy) - m.region_radius) / m.int_v_max).clamp(min=0)
         arrive = torch.where(i_run, arrive, torch.full_like(arrive, m.horizon))
-        times = torch.cat([tau.transpose(-1, -2), arrive[..., None]], -1)
+        times = torch.cat([tau.transpose(0, 1), arrive[:, None]], 1)  # (n_int, nd + 1, R)
         return times.clamp(max=m.horizon) / TIME_UNIT
-
-    def _in_ego_frame(self, o: Tensor, frame: Tensor) -> Tensor:
-        """Blocks (..., 2, N, 5) with positions and velocities in the ego frame; the own
-        position is taken relative to the region's centre first (``origin``)."""
-        pos = o[..., :2] - self.origin.to(o.dtype)
-        b = frame[..., None, None, :]
-        return torch.cat([_rotate(pos, b, -1), _rotate(o[..., 2:4], b, -1), o[..., 4:]], -1)
-
-    def _sorted(self, o: Tensor, times: Tensor | None = None) -> tuple[Tensor, Tensor | None]:
-        """Intruder blocks of both halves (and the rows of ``times``, per intruder) ordered
-        by the current half's distance, running intruders first (ties keep the slot order)."""
-        nd = self.n_def
-        ints = o[..., nd:, :]  # (..., 2, n_int, 5)
-        order = _intruder_key(ints[..., 1, :, :]).argsort(dim=-1, stable=True)  # (..., n_int); done blocks are all zero
-        idx = order.unsqueeze(-2).unsqueeze(-1).expand(ints.shape)
-        o = torch.cat([o[..., :nd, :], torch.gather(ints, -2, idx)], dim=-2)
-        if times is not None:
-            times = torch.gather(times, -2, order.unsqueeze(-1).expand(times.shape))
-        return o, times
 
 
 def _intruder_key(now: Tensor) -> Tensor:

@@ -15,6 +15,14 @@ Weights are stored as ``(M, in, out)`` (``x @ W``, the transpose of ``nn.Linear`
 ``(out, in)``) and biases as ``(M, out)``. Initialisation is ``nn.Linear``'s default:
 weights and biases uniform in ±1/sqrt(fan_in), drawn from an explicit generator.
 
+With ``net.encoder: entity`` (not in the paper) an actor is an entity encoder instead:
+one small MLP shared over the intruder tokens and one over the other defenders' tokens
+(``features.tokens``), each pooled by a masked mean and max over the running ones, then
+an MLP head on [own token, pooled intruders, pooled defenders]. Its size does not depend
+on the team sizes, it sees the intruders as a set, and a team trained on one case plays
+any other. Its weights are stacked the same way, so DE and elite selection see the same
+flat vectors.
+
 Flat parameter vectors (for DE, Eqs. 6-8) are *agent-major*: a team's vector is the
 concatenation of its n_def agent vectors, and an agent vector is, layer by layer, the
 weight matrix (row-major ``(in, out)``) then the bias. So one slot's actor is the
@@ -32,11 +40,10 @@ import torch
 from torch import nn
 
 from ..config import NetConfig, SceneConfig
-from .features import ObservationFeatures
-from .prior import PRIOR_INIT_SCALE
+from .features import ObservationFeatures, _command, _rotate
 
-__all__ = ["ACT_DIM", "Critics", "StackedMLP", "TeamActors", "compose_flat", "make_target",
-           "own_action_inputs", "population_policy", "soft_update", "team_policy"]
+__all__ = ["ACT_DIM", "Critics", "StackedEntityNet", "StackedMLP", "TeamActors", "compose_flat",
+           "make_target", "own_action_inputs", "population_policy", "soft_update", "team_policy"]
 
 ACT_DIM = 5  # (up, down, left, right, stop), SPEC §1
 
@@ -44,40 +51,58 @@ Tensor = torch.Tensor
 DeviceLike = torch.device | str | None
 
 
-def _active_features(features: ObservationFeatures | None, obs_dim: int
-                     ) -> ObservationFeatures | None:
-    """``features`` checked against ``obs_dim``; None when there are none or they are the
-    identity, so that networks skip them."""
-    if features is not None and features.obs_dim != obs_dim:
-        raise ValueError(f"features expect obs_dim {features.obs_dim}, not {obs_dim}")
-    return None if features is None or features.is_identity else features
+class _Stacked(nn.Module):
+    """M models of one shape whose every parameter has M as its first axis; their flat
+    (M, params_per_model) vectors follow ``ordered_parameters()``."""
+
+    n_models: int
+
+    def ordered_parameters(self) -> list[Tensor]:
+        raise NotImplementedError
+
+    @property
+    def params_per_model(self) -> int:
+        return sum(p[0].numel() for p in self.ordered_parameters())
+
+    def flat_models(self) -> Tensor:
+        """(M, params_per_model) copy of every model's parameters."""
+        return torch.cat([p.detach().reshape(self.n_models, -1)
+                          for p in self.ordered_parameters()], dim=1)
+
+    @torch.no_grad()
+    def load_flat_models(self, x: Tensor, models: Tensor | slice | None = None) -> None:
+        """Write (M', params_per_model) rows into the models ``models`` (all if None)."""
+        sel = models if models is not None else slice(None)
+        offset = 0
+        for p in self.ordered_parameters():
+            size = p[0].numel()
+            p[sel] = x[:, offset:offset + size].reshape((-1,) + p.shape[1:]).to(p.dtype)
+            offset += size
+        if offset != x.shape[1]:
+            raise ValueError(f"flat rows have {x.shape[1]} values, models need {offset}")
 
 
-class StackedMLP(nn.Module):
+class StackedMLP(_Stacked):
     """M independent MLPs of one shape, run together: (M, B, in) -> (M, B, out).
 
     Parameters ``w{l}`` (M, d_l, d_{l+1}) and ``b{l}`` (M, d_{l+1}) for l = 0..layers-1,
-    hidden widths ``width``, ReLU between layers, ``out_act`` ("sigmoid" or "none") at the
-    end. ``generator`` (on ``device``, or on CPU: draws then move) makes init reproducible.
-    ``in_transform``, if given, is a parameter-free module applied to every input first
-    (``features.py``); its ``out_dim`` is the first layer's width, ``in_dim`` stays the
-    raw input's.
+    hidden widths ``width``, ReLU between layers (after a LayerNorm without parameters with
+    ``layer_norm``), ``out_act`` ("sigmoid", "relu" or "none") at the end. ``generator``
+    (on ``device``, or on CPU: draws then move) makes init reproducible.
     """
 
     def __init__(self, n_models: int, in_dim: int, width: int, out_dim: int, layers: int,
                  out_act: str = "none", device: DeviceLike = None,
                  dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None,
-                 in_transform: nn.Module | None = None) -> None:
+                 generator: torch.Generator | None = None, layer_norm: bool = False) -> None:
         super().__init__()
         if layers < 1:
             raise ValueError("a StackedMLP needs at least one layer")
-        if out_act not in ("sigmoid", "none"):
-            raise ValueError(f"out_act must be 'sigmoid' or 'none', not {out_act!r}")
+        if out_act not in ("sigmoid", "relu", "none"):
+            raise ValueError(f"out_act must be 'sigmoid', 'relu' or 'none', not {out_act!r}")
         self.n_models, self.in_dim, self.out_dim, self.layers = n_models, in_dim, out_dim, layers
-        self.out_act = out_act
-        first = in_dim if in_transform is None else in_transform.out_dim
-        self.dims = [first] + [width] * (layers - 1) + [out_dim]
+        self.out_act, self.layer_norm = out_act, bool(layer_norm)
+        self.dims = [in_dim] + [width] * (layers - 1) + [out_dim]
         for l in range(layers):
             fan_in, fan_out = self.dims[l], self.dims[l + 1]
             self.register_parameter(f"w{l}", nn.Parameter(
@@ -85,7 +110,6 @@ class StackedMLP(nn.Module):
             self.register_parameter(f"b{l}", nn.Parameter(
                 torch.empty(n_models, fan_out, device=device, dtype=dtype)))
         self.reset_parameters(generator)
-        self.in_transform = in_transform
 
     @torch.no_grad()
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
@@ -107,40 +131,78 @@ class StackedMLP(nn.Module):
         """w0, b0, w1, b1, ...: the order of the flat layout."""
         return [t for l in range(self.layers) for t in (self.weight(l), self.bias(l))]
 
-    @property
-    def params_per_model(self) -> int:
-        return sum(self.dims[l] * self.dims[l + 1] + self.dims[l + 1] for l in range(self.layers))
-
-    def forward(self, x: Tensor, models: slice | None = None, logits: bool = False,
-                transformed: bool = False) -> Tensor:
+    def forward(self, x: Tensor, models: slice | None = None, logits: bool = False) -> Tensor:
         """(M', B, in) -> (M', B, out), M' the models selected by ``models`` (all if None);
-        ``logits`` skips the output activation; ``transformed`` says ``x`` already went
-        through ``in_transform``."""
+        ``logits`` skips the output activation."""
         sel = models if models is not None else slice(None)
-        h = x if transformed or self.in_transform is None else self.in_transform(x)
+        h = x
         for l in range(self.layers):
             h = torch.baddbmm(self.bias(l)[sel].unsqueeze(1), h, self.weight(l)[sel])
             if l < self.layers - 1:
+                if self.layer_norm:
+                    h = nn.functional.layer_norm(h, h.shape[-1:])
                 h = h.relu_()  # in place: baddbmm does not need its output for backward
-        return torch.sigmoid(h) if self.out_act == "sigmoid" and not logits else h
+        if logits or self.out_act == "none":
+            return h
+        return torch.sigmoid(h) if self.out_act == "sigmoid" else h.relu()
 
-    # ---------------------------------------------------------------- flat vectors
-    def flat_models(self) -> Tensor:
-        """(M, params_per_model) copy of every model's parameters, layout w0, b0, w1, ..."""
-        return torch.cat([p.detach().reshape(self.n_models, -1)
-                          for p in self.ordered_parameters()], dim=1)
 
-    @torch.no_grad()
-    def load_flat_models(self, x: Tensor, models: Tensor | slice | None = None) -> None:
-        """Write (M', params_per_model) rows into the models ``models`` (all if None)."""
-        sel = models if models is not None else slice(None)
-        offset = 0
-        for p in self.ordered_parameters():
-            size = p[0].numel()
-            p[sel] = x[:, offset:offset + size].reshape((-1,) + p.shape[1:]).to(p.dtype)
-            offset += size
-        if offset != x.shape[1]:
-            raise ValueError(f"flat rows have {x.shape[1]} values, models need {offset}")
+class StackedEntityNet(_Stacked):
+    """M entity encoders run together (the module docstring): tokens with a leading (M, B)
+    -> (M, B, out). ``own_extra`` and ``mate_extra`` widen the own and the other defenders'
+    tokens (a critic appends actions there)."""
+
+    def __init__(self, n_models: int, own_dim: int, int_dim: int, mate_dim: int, embed: int,
+                 width: int, out_dim: int, layers: int, out_act: str = "none",
+                 device: DeviceLike = None, dtype: torch.dtype = torch.float32,
+                 generator: torch.Generator | None = None, layer_norm: bool = False) -> None:
+        super().__init__()
+        self.n_models, self.embed = n_models, embed
+        kw = dict(device=device, dtype=dtype, generator=generator, layer_norm=layer_norm)
+        self.intruder = StackedMLP(n_models, int_dim, embed, embed, 2, "relu", **kw)
+        self.mate = StackedMLP(n_models, mate_dim, embed, embed, 2, "relu", **kw)
+        self.head = StackedMLP(n_models, own_dim + 4 * embed, width, out_dim, layers, out_act, **kw)
+
+    def ordered_parameters(self) -> list[Tensor]:
+        return (self.intruder.ordered_parameters() + self.mate.ordered_parameters()
+                + self.head.ordered_parameters())
+
+    def forward(self, own: Tensor, ints: Tensor, int_run: Tensor, mates: Tensor,
+                mate_run: Tensor, models: slice | None = None, logits: bool = False) -> Tensor:
+        """own (M', B, d), ints (M', B, n_int, d_i), int_run (M', B, n_int) bool, mates
+        (M', B, n_mates, d_m), mate_run (M', B, n_mates) -> (M', B, out)."""
+        pooled = [self._pool(self.intruder, ints, int_run, models),
+                  self._pool(self.mate, mates, mate_run, models)]
+        return self.head(torch.cat([own] + pooled, -1), models, logits)
+
+    def _pool(self, mlp: StackedMLP, tokens: Tensor, run: Tensor, models) -> Tensor:
+        """Masked mean and max of the running tokens' embeddings: (M', B, 2 embed); zeros
+        where none runs."""
+        M, B, n, d = tokens.shape
+        if n == 0:
+            return tokens.new_zeros(M, B, 2 * self.embed)
+        e = mlp(tokens.reshape(M, B * n, d), models).reshape(M, B, n, self.embed)
+        mask = run.to(e.dtype).unsqueeze(-1)
+        e = e * mask  # embeddings are >= 0 (ReLU), so a masked token never wins the max
+        mean = e.sum(-2) / mask.sum(-2).clamp(min=1.0)
+        return torch.cat([mean, e.amax(-2)], -1)
+
+
+def _features(features: ObservationFeatures | None, obs_dim: int, entity: bool
+              ) -> ObservationFeatures | None:
+    """``features`` checked against ``obs_dim``; None when there are none or they are the
+    identity (but for an entity encoder, which reads its tokens through them)."""
+    if features is not None and features.obs_dim != obs_dim:
+        raise ValueError(f"features expect obs_dim {features.obs_dim}, not {obs_dim}")
+    if entity and features is None:
+        raise ValueError("an entity encoder needs the ObservationFeatures of its scene")
+    return None if features is None or (features.is_identity and not entity) else features
+
+
+def _check_encoder(encoder: str) -> bool:
+    if encoder not in ("mlp", "entity"):
+        raise ValueError(f"encoder must be 'mlp' or 'entity', not {encoder!r}")
+    return encoder == "entity"
 
 
 class TeamActors(nn.Module):
@@ -152,37 +214,43 @@ class TeamActors(nn.Module):
     ``get_team`` / ``set_team`` (D,); one actor: ``get_slot`` / ``set_slot`` (agent_dim,);
     ``compose(idx)`` builds teams whose slot i is the actor of team ``idx[..., i]``.
     A single team for MADDPG (x_PG) is ``TeamActors(1, ...)``; it trains by autograd.
+    ``act`` and ``logits`` take network inputs computed already (``features.inputs``).
     """
 
     def __init__(self, n_teams: int, n_def: int, obs_dim: int, layers: int, width: int,
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
                  generator: torch.Generator | None = None,
-                 features: ObservationFeatures | None = None) -> None:
+                 features: ObservationFeatures | None = None, encoder: str = "mlp",
+                 embed: int = 32, layer_norm: bool = False) -> None:
         super().__init__()
         self.n_teams, self.n_def, self.obs_dim = n_teams, n_def, obs_dim
-        self.mlp = StackedMLP(n_teams * n_def, obs_dim, width, ACT_DIM, layers, "sigmoid",
-                              device=device, dtype=dtype, generator=generator,
-                              in_transform=_active_features(features, obs_dim))
+        self.entity = _check_encoder(encoder)
+        self.features = _features(features, obs_dim, self.entity)
+        M, kw = n_teams * n_def, dict(device=device, dtype=dtype, generator=generator,
+                                      layer_norm=layer_norm)
+        if self.entity:
+            f = self.features
+            self.net = StackedEntityNet(M, f.own_dim, f.int_dim, f.mate_dim, embed, width,
+                                        ACT_DIM, layers, "sigmoid", **kw)
+        else:
+            in_dim = obs_dim if self.features is None else self.features.out_dim
+            self.net = StackedMLP(M, in_dim, width, ACT_DIM, layers, "sigmoid", **kw)
 
     @classmethod
     def from_config(cls, n_teams: int, scene: SceneConfig, net: NetConfig,
-                    device: DeviceLike = None, generator: torch.Generator | None = None) -> "TeamActors":
-        """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig`` (layers, actor_width);
-        under a ``net.prior`` the last layer starts ``PRIOR_INIT_SCALE`` times as large."""
-        actors = cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
-                     device=device, generator=generator,
-                     features=ObservationFeatures.from_config(scene, net, device))
-        if net.prior != "none":
-            with torch.no_grad():
-                last = actors.mlp.layers - 1
-                actors.mlp.weight(last).mul_(PRIOR_INIT_SCALE)
-                actors.mlp.bias(last).mul_(PRIOR_INIT_SCALE)
-        return actors
+                    device: DeviceLike = None, generator: torch.Generator | None = None,
+                    features: ObservationFeatures | None = None) -> "TeamActors":
+        """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig``."""
+        if features is None:
+            features = ObservationFeatures.from_config(scene, net, device)
+        return cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
+                   device=device, generator=generator, features=features,
+                   encoder=net.encoder, embed=net.embed_width, layer_norm=net.layer_norm)
 
     @property
     def agent_dim(self) -> int:
         """Parameters of one actor."""
-        return self.mlp.params_per_model
+        return self.net.params_per_model
 
     @property
     def dim(self) -> int:
@@ -191,12 +259,33 @@ class TeamActors(nn.Module):
 
     @property
     def device(self) -> torch.device:
-        return self.mlp.w0.device
+        return self.net.ordered_parameters()[0].device
 
-    @property
-    def features(self) -> ObservationFeatures | None:
-        """The actors' input transform (``features.py``), None for the raw observation."""
-        return self.mlp.in_transform
+    def inputs(self, obs: Tensor) -> tuple[Tensor, Tensor | None]:
+        """Observations (..., obs_dim) -> (network inputs, ego frame or None)."""
+        return (obs, None) if self.features is None else self.features.inputs(obs)
+
+    def logits(self, x: Tensor, teams: slice | None = None) -> Tensor:
+        """Network inputs (P', B, n_def, F) of the teams ``teams`` (all if None) -> the
+        pre-sigmoid outputs (P', B, n_def, 5), in each actor's own frame."""
+        P, B, n = x.shape[:3]
+        sel = None if teams is None else slice(teams.start * n, teams.stop * n)
+        if self.entity:
+            own, ints, int_run, mates, mate_run = self.features.tokens(x.transpose(1, 2))
+            flat = lambda t: t.reshape(P * n, B, *t.shape[3:])  # noqa: E731
+            out = self.net(flat(own), flat(ints), flat(int_run), flat(mates), flat(mate_run),
+                           sel, logits=True)
+        else:
+            out = self.net(x.transpose(1, 2).reshape(P * n, B, x.shape[-1]), sel, logits=True)
+        return out.reshape(P, n, B, ACT_DIM).transpose(1, 2)
+
+    def to_world(self, actions: Tensor, frame: Tensor | None) -> Tensor:
+        """Actions in the actors' own frame -> the scene's world-frame actions."""
+        return actions if frame is None else self.features.actions_to_world(actions, frame)
+
+    def act(self, x: Tensor, frame: Tensor | None, teams: slice | None = None) -> Tensor:
+        """Network inputs (P', B, n_def, F) and frames -> world-frame actions (P', B, n_def, 5)."""
+        return self.to_world(torch.sigmoid(self.logits(x, teams)), frame)
 
     def forward(self, obs: Tensor) -> Tensor:
         """obs (P, B, n_def, obs_dim) -> actions (P, B, n_def, 5)."""
@@ -204,46 +293,28 @@ class TeamActors(nn.Module):
         if obs.dim() != 4 or obs.shape[0] != P or obs.shape[2] != n or obs.shape[3] != self.obs_dim:
             raise ValueError(f"obs must be (P={P}, B, n_def={n}, obs_dim={self.obs_dim}), "
                              f"got {tuple(obs.shape)}")
-        B, f = obs.shape[1], self.features
-        frame = None if f is None else f.frame(obs)  # once, for the inputs and the outputs
-        x = obs if f is None else f(obs, frame)
-        x = x.permute(0, 2, 1, 3).reshape(P * n, B, x.shape[-1])  # (P*n_def, B, in)
-        a = self.mlp(x, transformed=True).reshape(P, n, B, ACT_DIM).permute(0, 2, 1, 3)
-        return a if f is None else f.actions_to_world(a, frame)  # (P, B, n_def, 5)
+        return self.act(*self.inputs(obs))
 
-    def forward_team(self, obs: Tensor, team: int, logits: bool = False,
-                     transformed: bool = False, frame: Tensor | None = None) -> Tensor:
-        """One team only: obs (B, n_def, obs_dim) -> world-frame actions (B, n_def, 5)
-        (with ``logits``: the pre-sigmoid outputs, in the actor's own frame).
-        ``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, features.out_dim),
-        e.g. computed once per update; with an ego frame ``frame`` = ``features.frame`` of
-        the raw observation must come with it."""
-        n, f = self.n_def, self.features
-        width = self.mlp.dims[0] if transformed else self.obs_dim
-        if obs.dim() != 3 or obs.shape[1] != n or obs.shape[2] != width:
-            raise ValueError(f"obs must be (B, n_def={n}, {width}), got {tuple(obs.shape)}")
+    def forward_team(self, obs: Tensor, team: int) -> Tensor:
+        """One team only: obs (B, n_def, obs_dim) -> world-frame actions (B, n_def, 5)."""
+        n = self.n_def
+        if obs.dim() != 3 or obs.shape[1] != n or obs.shape[2] != self.obs_dim:
+            raise ValueError(f"obs must be (B, n_def={n}, {self.obs_dim}), got {tuple(obs.shape)}")
         if not 0 <= team < self.n_teams:
             raise IndexError(f"team {team} out of range for {self.n_teams} teams")
-        if not transformed and f is not None:
-            frame = f.frame(obs)  # once, for the inputs and the outputs
-            obs = f(obs, frame)
-        elif transformed and f is not None and f.ego_frame and frame is None and not logits:
-            raise ValueError("an ego-frame actor on transformed inputs needs their frame")
-        x = obs.transpose(0, 1).contiguous()  # (n_def, B, in)
-        a = self.mlp(x, slice(team * n, (team + 1) * n), logits,
-                     transformed=True).transpose(0, 1)  # (B, n_def, 5)
-        return a if logits or f is None else f.actions_to_world(a, frame)
+        x, frame = self.inputs(obs)
+        return self.act(x[None], None if frame is None else frame[None], slice(team, team + 1))[0]
 
     # ---------------------------------------------------------------- flat vectors (DE)
     def flat(self) -> Tensor:
         """(P, D) detached copy of every team's parameters."""
-        return self.mlp.flat_models().reshape(self.n_teams, self.dim)
+        return self.net.flat_models().reshape(self.n_teams, self.dim)
 
     def load_flat(self, x: Tensor) -> None:
         """Set every team from (P, D) vectors (e.g. DE's next population)."""
         if x.shape != (self.n_teams, self.dim):
             raise ValueError(f"expected ({self.n_teams}, {self.dim}), got {tuple(x.shape)}")
-        self.mlp.load_flat_models(x.reshape(self.n_teams * self.n_def, self.agent_dim))
+        self.net.load_flat_models(x.reshape(self.n_teams * self.n_def, self.agent_dim))
 
     def get_team(self, team: int) -> Tensor:
         """(D,) copy of one team."""
@@ -252,16 +323,16 @@ class TeamActors(nn.Module):
     def set_team(self, team: int, x: Tensor) -> None:
         """Overwrite one team with a (D,) vector."""
         n = self.n_def
-        self.mlp.load_flat_models(x.reshape(n, self.agent_dim), slice(team * n, (team + 1) * n))
+        self.net.load_flat_models(x.reshape(n, self.agent_dim), slice(team * n, (team + 1) * n))
 
     def get_slot(self, team: int, slot: int) -> Tensor:
         """(agent_dim,) copy of the actor in ``slot`` of ``team``."""
-        return self.mlp.flat_models()[team * self.n_def + slot]
+        return self.net.flat_models()[team * self.n_def + slot]
 
     def set_slot(self, team: int, slot: int, x: Tensor) -> None:
         """Overwrite one actor with an (agent_dim,) vector."""
         m = team * self.n_def + slot
-        self.mlp.load_flat_models(x.reshape(1, self.agent_dim), slice(m, m + 1))
+        self.net.load_flat_models(x.reshape(1, self.agent_dim), slice(m, m + 1))
 
     def compose(self, team_per_slot: Tensor) -> Tensor:
         """Teams made of other teams' actors: slot i of the result is slot i of team
@@ -282,67 +353,88 @@ def compose_flat(pop: Tensor, n_def: int, team_per_slot: Tensor) -> Tensor:
 
 
 class Critics(nn.Module):
-    """The n_def centralised MADDPG critics (Eq. 10), stacked.
+    """The n_def centralised MADDPG critics (Eq. 10) on network inputs computed already.
 
-    Critic i maps the joint input [all observations (n_def*obs_dim), all actions
-    (n_def*5)] to Q_i through ``layers`` dense layers (ReLU, linear output); each
-    observation passes through the input ``features`` (``features.py``) first.
-    ``forward(obs, actions)`` -> (B, n_def), column i = Q_i. ``obs`` is (B, n_def, obs_dim)
-    shared by all critics; ``actions`` is (B, n_def, 5) shared, or (n_def, B, n_def, 5)
-    with ``actions[i]`` the joint action critic i sees (the actor update of Eq. 9 puts
-    agent i's fresh action into critic i's input, the other agents' from the buffer).
+    ``forward(x, actions, frame, own)`` -> (B, n_def, atoms) values (``atoms`` = 1: Q_i;
+    more: a distributional critic's logits), column i = critic i. ``x`` (B, n_def, F) are
+    all defenders' network inputs, ``actions`` (B, n_def, 5) the played actions, each in
+    its defender's own frame; ``own`` (B, n_def, 5), if given, replaces defender i's own
+    action in critic i's input only (the actor update of Eq. 9: agent i's fresh action,
+    the others' from the buffer).
+
+    - ``encoder="mlp"`` (the paper's): critic i is its own MLP on [all inputs, all actions].
+    - ``encoder="entity"``: one entity encoder shared by all defenders, critic i reading
+      the scene from defender i's inputs, its own command (2 values) appended to its own
+      token and each other defender's command, turned into defender i's frame, to that
+      defender's token. Its size does not depend on the team sizes.
     """
 
     def __init__(self, n_def: int, obs_dim: int, layers: int, width: int,
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
                  generator: torch.Generator | None = None,
-                 features: ObservationFeatures | None = None) -> None:
+                 features: ObservationFeatures | None = None, encoder: str = "mlp",
+                 embed: int = 32, layer_norm: bool = False, atoms: int = 1) -> None:
         super().__init__()
-        self.n_def, self.obs_dim = n_def, obs_dim
-        self.in_dim = n_def * (obs_dim + ACT_DIM)
-        # the observations go through the features once, before the n_def critics share them
-        self.features = _active_features(features, obs_dim)
-        feat_dim = obs_dim if self.features is None else self.features.out_dim
-        self.mlp = StackedMLP(n_def, n_def * (feat_dim + ACT_DIM), width, 1, layers, "none",
-                              device=device, dtype=dtype, generator=generator)
+        self.n_def, self.obs_dim, self.atoms = n_def, obs_dim, atoms
+        self.entity = _check_encoder(encoder)
+        self.features = _features(features, obs_dim, self.entity)
+        kw = dict(device=device, dtype=dtype, generator=generator, layer_norm=layer_norm)
+        if self.entity:
+            f = self.features
+            self.net = StackedEntityNet(1, f.own_dim + 2, f.int_dim, f.mate_dim + 2, embed,
+                                        width, atoms, layers, **kw)
+            others = [[j for j in range(n_def) if j != i] for i in range(n_def)]
+            self.register_buffer("_others", torch.tensor(others, dtype=torch.long, device=device)
+                                 .reshape(n_def, n_def - 1), persistent=False)
+        else:
+            in_dim = obs_dim if self.features is None else self.features.out_dim
+            self.in_dim = n_def * (in_dim + ACT_DIM)
+            self.net = StackedMLP(n_def, self.in_dim, width, atoms, layers, "none", **kw)
 
     @classmethod
     def from_config(cls, scene: SceneConfig, net: NetConfig, device: DeviceLike = None,
-                    generator: torch.Generator | None = None) -> "Critics":
+                    generator: torch.Generator | None = None, atoms: int = 1,
+                    features: ObservationFeatures | None = None) -> "Critics":
+        if features is None:
+            features = ObservationFeatures.from_config(scene, net, device)
         return cls(scene.n_def, scene.obs_dim, net.layers, net.critic_width,
-                   device=device, generator=generator,
-                   features=ObservationFeatures.from_config(scene, net, device))
+                   device=device, generator=generator, features=features,
+                   encoder=net.encoder, embed=net.embed_width, layer_norm=net.layer_norm,
+                   atoms=atoms)
 
-    def forward(self, obs: Tensor, actions: Tensor, transformed: bool = False,
-                frame: Tensor | None = None, ego_actions: bool = False) -> Tensor:
-        """``transformed``: ``obs`` is already ``features(obs)`` (B, n_def, out_dim); with an
-        ego frame ``frame`` = ``features.frame`` of the raw observation comes with it.
-        ``actions`` are world-frame; with an ego frame each defender's is turned into its
-        own frame (``ego_actions``: the caller did that already)."""
+    def forward(self, x: Tensor, actions: Tensor, frame: Tensor | None = None,
+                own: Tensor | None = None) -> Tensor:
         n = self.n_def
-        width = self.mlp.dims[0] // n - ACT_DIM if transformed else self.obs_dim
-        if obs.dim() != 3 or obs.shape[1:] != (n, width):
-            raise ValueError(f"obs must be (B, {n}, {width}), got {tuple(obs.shape)}")
-        B = obs.shape[0]
-        f = self.features
-        if not transformed and f is not None:
-            frame = f.frame(obs)  # once, for the observations and the actions
-            obs = f(obs, frame)
-        elif f is not None and f.ego_frame and frame is None:
-            raise ValueError("ego-frame critics on transformed inputs need their frame")
-        if frame is not None and not ego_actions:
-            actions = f.actions_to_ego(actions, frame if actions.dim() == 3
-                                       else frame.unsqueeze(0))
-        o = obs.reshape(1, B, -1).expand(n, B, obs.shape[1] * obs.shape[2])
-        if actions.shape == (B, n, ACT_DIM):
+        if x.dim() != 3 or x.shape[1] != n or actions.shape != (x.shape[0], n, ACT_DIM):
+            raise ValueError(f"inputs must be (B, {n}, F) and actions (B, {n}, 5), got "
+                             f"{tuple(x.shape)} and {tuple(actions.shape)}")
+        out = self._entity(x, actions, frame, own) if self.entity else self._mlp(x, actions, own)
+        return out.squeeze(-1) if self.atoms == 1 else out
+
+    def _mlp(self, x: Tensor, actions: Tensor, own: Tensor | None) -> Tensor:
+        n, B = self.n_def, x.shape[0]
+        o = x.reshape(1, B, -1).expand(n, B, x.shape[1] * x.shape[2])
+        if own is None:
             a = actions.reshape(1, B, n * ACT_DIM).expand(n, B, n * ACT_DIM)
-        elif actions.shape == (n, B, n, ACT_DIM):
-            a = actions.reshape(n, B, n * ACT_DIM)
         else:
-            raise ValueError(f"actions must be (B, {n}, 5) or ({n}, B, {n}, 5), "
-                             f"got {tuple(actions.shape)}")
-        q = self.mlp(torch.cat([o, a], dim=-1))  # (n_def, B, 1)
-        return q.squeeze(-1).transpose(0, 1)
+            a = own_action_inputs(actions, own).reshape(n, B, n * ACT_DIM)
+        return self.net(torch.cat([o, a], dim=-1)).transpose(0, 1)  # (B, n_def, atoms)
+
+    def _entity(self, x: Tensor, actions: Tensor, frame: Tensor | None,
+                own: Tensor | None) -> Tensor:
+        n, B = self.n_def, x.shape[0]
+        cmd = _command(actions)  # (B, n, 2), each in its own frame
+        own_cmd = cmd if own is None else _command(own)
+        world = cmd if frame is None else _rotate(cmd, frame, +1)
+        mate_cmd = world[:, self._others]  # (B, n, n-1, 2): critic i's other defenders
+        if frame is not None:
+            mate_cmd = _rotate(mate_cmd, frame[:, :, None], -1)  # into defender i's frame
+        own_t, ints, int_run, mates, mate_run = self.features.tokens(x)
+        own_t = torch.cat([own_t, own_cmd], -1)
+        mates = torch.cat([mates, mate_cmd], -1)
+        flat = lambda t: t.reshape(1, B * n, *t.shape[2:])  # noqa: E731
+        out = self.net(flat(own_t), flat(ints), flat(int_run), flat(mates), flat(mate_run))
+        return out.reshape(B, n, self.atoms)
 
 
 def own_action_inputs(buffer_actions: Tensor, fresh_actions: Tensor) -> Tensor:

@@ -32,7 +32,7 @@ from ..config import SceneConfig
 from ..scene.geometry import clip_norm, norm2 as _norm, unit
 
 __all__ = ["SCRIPTED", "Assign", "Drift", "Greedy", "Static", "accel_to_action",
-           "intercept_time", "make_scripted"]
+           "cintercept_time", "intercept_time", "make_scripted"]
 
 _BIG = 1e6  # a time (s) no episode reaches: "never" in slack and time computations
 
@@ -93,6 +93,34 @@ def intercept_time(r: torch.Tensor, u: torch.Tensor, w: torch.Tensor,
         tau = torch.maximum(tau, loss / speed)
         aim = r + u * tau[..., None]
         d = torch.where(_dot(aim, aim)[..., None] > 1e-12, unit(aim), d)
+    return tau
+
+
+def cintercept_time(rx: torch.Tensor, ry: torch.Tensor, ux: torch.Tensor, uy: torch.Tensor,
+                    wx: torch.Tensor, wy: torch.Tensor, speed: float, a_max: float,
+                    iters: int = 2) -> torch.Tensor:
+    """``intercept_time`` with every vector as its two components (broadcastable tensors,
+    batch innermost; the layout the network inputs are computed in): same formula, same
+    values to rounding."""
+    n = torch.sqrt(rx * rx + ry * ry)
+    inv = torch.where(n > 1e-12, 1.0 / n.clamp(min=1e-12), torch.zeros_like(n))
+    dx, dy = rx * inv, ry * inv
+    a = (ux * ux + uy * uy) - speed * speed  # < 0 while the pursuer is the faster
+    a = torch.where(a < -1e-6, a, torch.full_like(a, -1e-6))
+    ru, rr = rx * ux + ry * uy, rx * rx + ry * ry
+    tau = None
+    for _ in range(iters):  # the turning loss depends on the intercept direction
+        ex, ey = dx * speed - wx, dy * speed - wy
+        loss = (ex * ex + ey * ey) / (2 * a_max)
+        b = 2 * (ru + speed * loss)
+        c = rr - loss * loss
+        disc = (b * b - 4 * a * c).clamp(min=0)
+        tau = ((-b - torch.sqrt(disc)) / (2 * a)).clamp(min=0, max=_BIG)
+        tau = torch.maximum(tau, loss / speed)
+        ax, ay = rx + ux * tau, ry + uy * tau
+        n2 = ax * ax + ay * ay
+        inv = torch.where(n2 > 1e-12, torch.rsqrt(n2.clamp(min=1e-24)), torch.zeros_like(n2))
+        dx, dy = torch.where(n2 > 1e-12, ax * inv, dx), torch.where(n2 > 1e-12, ay * inv, dy)
     return tau
 
 

@@ -20,7 +20,6 @@ import yaml
 from ..config import Config, ConfigError, apply_override, from_dict
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
-from ..policies.prior import make_prior, with_prior
 from ..progress import bars_enabled, progress_bar, stderr
 from .checkpoint import CheckpointError, list_checkpoints, load_checkpoint, save_checkpoint
 from .folder import prepare_run_folder
@@ -102,7 +101,8 @@ def start_run(cfg: Config, run_dir: Path) -> None:
 
 def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False,
           quiet: bool = False) -> dict:
-    """Train to ``cfg.train.generations`` (or the env-step cap), checkpointing on the way;
+    """Train to ``cfg.train.generations`` (or the env-step or wall-time cap), checkpointing
+    on the way;
     with ``resume``, continue from the newest checkpoint in ``run_dir``."""
     trainer = Trainer(cfg, device)
     log = MetricsLog(run_dir / METRICS, {"config": yaml.safe_dump(cfg.to_dict()),
@@ -125,7 +125,8 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
 
     def done() -> bool:
         return trainer.generation >= t.generations or (
-            t.max_env_steps > 0 and trainer.env_steps >= t.max_env_steps)
+            t.max_env_steps > 0 and trainer.env_steps >= t.max_env_steps) or (
+            t.max_minutes > 0 and trainer.wall_time >= 60 * t.max_minutes)
 
     def checkpoint() -> None:
         log.write()
@@ -164,7 +165,7 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
 
 def best_team_policy(run_dir: Path, device: torch.device, overrides=()):
     """A run's config (with ``section.key=value`` overrides) and x* as a noise-free scene
-    policy (on top of its ``net.prior``, if any)."""
+    policy."""
     cfg, team = load_best_team(run_dir, device)
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
@@ -174,7 +175,7 @@ def best_team_policy(run_dir: Path, device: torch.device, overrides=()):
         actors.load_flat(team.reshape(1, -1).to(device))
     except (ValueError, RuntimeError):
         raise ConfigError(f"{run_dir}/{BEST} does not fit the run's networks") from None
-    return cfg, with_prior(team_policy(actors, 0), make_prior(cfg.net, cfg.scene))
+    return cfg, team_policy(actors, 0)
 
 
 def load_best_team(run_dir: Path, device: torch.device) -> tuple[Config, torch.Tensor]:
