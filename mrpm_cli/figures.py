@@ -11,8 +11,9 @@ import numpy as np
 
 from .config import ConfigError, SceneConfig
 
-GROUP_BY = ("auto", "method", "variant")
-X_AXES = {"generation": "generation", "env_steps": "environment steps"}
+GROUP_BY = ("auto", "method", "variant", "run")
+X_AXES = {"generation": "generation", "env_steps": "environment steps",
+          "wall_time": "wall-clock minutes"}
 PANELS = (("reward_full_mean", "(a) team reward $R_T$"),
           ("fitness_max", "(b) best team fitness $F_T$"),
           ("test_success_rate", "(c) test success rate"))
@@ -80,11 +81,15 @@ def _read_metrics(run_dir: Path) -> tuple[dict, dict]:
         [] if "generation" in cols and "env_steps" in cols else ["generation/env_steps"])
     if missing:
         raise ConfigError(f"{run_dir}/metrics.h5 lacks {', '.join(missing)}")
-    return cols, {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
+    attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
+    return cols, attrs | {"run": Path(run_dir).name}
 
 
 def run_label(attrs: dict, group_by: str, with_case: bool = False) -> str:
-    """The curve label of one run: ``MRPM``, ``MRPM-ur``, ``2v3 MADDPG``, ..."""
+    """The curve label of one run: ``MRPM``, ``MRPM-ur``, ``2v3 MADDPG``, ..., or with
+    ``group_by="run"`` its folder's name."""
+    if group_by == "run":
+        return str(attrs["run"])
     method = METHOD_LABELS.get(str(attrs.get("method")), str(attrs.get("method")))
     label = f"{method}-{attrs.get('variant')}" if group_by == "variant" else method
     return f"{attrs.get('case')} {label}" if with_case else label
@@ -135,6 +140,7 @@ def _group_curve(runs, column: str, x: str, window: int | None):
     ys = np.stack([np.asarray(cols[column][:n], dtype=float) for cols, _ in runs])
     xs = np.stack([np.asarray(cols[x][:n], dtype=float) for cols, _ in runs])
     xs = xs + 1 if x == "generation" else xs  # generations completed at each row
+    xs = xs / 60 if x == "wall_time" else xs  # minutes
     keep = np.isfinite(ys).any(0)
     if not keep.any():
         return None
@@ -149,14 +155,35 @@ def plot_curves(run_dirs, out: Path, group_by: str = "auto", x: str = "generatio
                 window: int | None = None) -> Path:
     """Learning curves of training runs: (a) R_T, (b) best F_T, (c) test success rate, one
     curve per group (mean over seeds, ±std band); ``window`` rows of trailing smoothing
-    (default n_rows // 50, 1 = none). Writes ``out`` (PNG) and returns it."""
-    if x not in X_AXES:
-        raise ConfigError(f"unknown x axis '{x}' (use {', '.join(X_AXES)})")
+    (default n_rows // 50, 1 = none). ``x``: one x axis, or several separated by commas
+    (one row of panels each, e.g. ``generation,env_steps,wall_time``). Writes ``out``
+    (PNG) and returns it."""
+    xs = x.split(",")
+    for one in xs:
+        if one not in X_AXES:
+            raise ConfigError(f"unknown x axis '{one}' (use {', '.join(X_AXES)})")
     groups = group_runs(run_dirs, group_by)
     plt = _pyplot()
+
+    fig, grid = plt.subplots(len(xs), 3, figsize=(15, 4.3 * len(xs)), squeeze=False)
+    for row, one in zip(grid, xs):
+        _panels(row, groups, one, window, plt)
+    axes = grid[0]
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), frameon=False,
+               bbox_to_anchor=(0.5, -0.01))
+    cases = sorted({str(a.get("case")) for runs in groups.values() for _, a in runs})
+    n_runs = sum(len(r) for r in groups.values())
+    fig.suptitle(f"Learning curves, case{'s' if len(cases) > 1 else ''} {', '.join(cases)} "
+                 f"({n_runs} run{'s' if n_runs > 1 else ''})")
+    fig.tight_layout(rect=(0, 0.07 / len(xs), 1, 1))
+    return _save(fig, out)
+
+
+def _panels(axes, groups: dict, x: str, window: int | None, plt) -> None:
+    """One row of the three panels against the x axis ``x``."""
     from matplotlib.ticker import MaxNLocator, PercentFormatter
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3), sharex=True)
     colours = plt.get_cmap("tab10")
     for i, (label, runs) in enumerate(groups.items()):
         for ax, (column, _) in zip(axes, PANELS):
@@ -174,22 +201,14 @@ def plot_curves(run_dirs, out: Path, group_by: str = "auto", x: str = "generatio
         ax.set_title(title)
         ax.set_xlabel(X_AXES[x])
         ax.grid(alpha=0.3)
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        if x != "wall_time":
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         if column == "test_success_rate":
             ax.set_ylim(-0.02, 1.02)
             ax.yaxis.set_major_formatter(PercentFormatter(1.0))
     axes[0].set_ylabel("mean over the generation's episodes")
     axes[1].set_ylabel("best of the population")
     axes[2].set_ylabel("held-out test episodes")
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), frameon=False,
-               bbox_to_anchor=(0.5, -0.01))
-    cases = sorted({str(a.get("case")) for runs in groups.values() for _, a in runs})
-    n_runs = sum(len(r) for r in groups.values())
-    fig.suptitle(f"Learning curves, case{'s' if len(cases) > 1 else ''} {', '.join(cases)} "
-                 f"({n_runs} run{'s' if n_runs > 1 else ''})")
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    return _save(fig, out)
 
 
 # ---------------------------------------------------------------------------- episodes

@@ -60,6 +60,12 @@ def test_plot_sweep_folder(sweep, tmp_path, capsys):
     assert starts_with(out_file, PNG)
     code, out, err = run(["plot", str(sweep), "--out", str(out_file)], capsys)
     assert code == 0 and out == "" and "MRPM (2)" in err
+    # against all three x axes at once, one curve per run folder
+    code, out, err = run(["plot", str(sweep), "--out", str(out_file), "--by", "run",
+                          "--x", "generation,env_steps,wall_time", "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["groups"] == {r.name: 1 for r in find_runs([sweep])}
+    assert starts_with(out_file, PNG)
 
 
 def test_replay_run_png_and_gif(run_dir, capsys):

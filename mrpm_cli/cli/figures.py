@@ -21,8 +21,8 @@ FigureOut = Annotated[Optional[Path], typer.Option("--out", metavar="FILE", help
 def plot(
     paths: Annotated[list[Path], typer.Argument(metavar="RUN_OR_SWEEP...", help="Run folders, or folders holding run folders anywhere below (a sweep).")],
     out: FigureOut = None,
-    by: Annotated[str, typer.Option("--by", metavar="auto|method|variant", help="Curve per method (MRPM, MADDPG, ...) or per reward variant (MRPM-full, MRPM-u, ...); auto: variant when one method has several, else method.")] = "auto",
-    x: Annotated[str, typer.Option("--x", metavar="generation|env_steps", help="x axis.")] = "generation",
+    by: Annotated[str, typer.Option("--by", metavar="auto|method|variant|run", help="Curve per method (MRPM, MADDPG, ...), per reward variant (MRPM-full, MRPM-u, ...) or per run folder; auto: variant when one method has several, else method.")] = "auto",
+    x: Annotated[str, typer.Option("--x", metavar="generation|env_steps|wall_time[,...]", help="x axis; several, comma-separated, give one row of panels each (wall_time in minutes).")] = "generation",
     window: Annotated[Optional[int], typer.Option("--smooth", min=1, metavar="ROWS", help="Rolling-mean window in rows (default: rows // 50; 1: none).")] = None,
     as_json: Json = False,
 ) -> None:
