@@ -165,3 +165,84 @@ def test_soft_update_math_and_frozen_target():
     c.net.w0.data.add_(1.0)
     soft_update(ct, c, 0.5)
     torch.testing.assert_close(ct.net.w0, c.net.w0 - 0.5)
+
+
+def _entity(n_def: int, n_int: int, teams: int = 2):
+    scene = SceneConfig(n_def=n_def, n_int=n_int)
+    net = NetConfig(layers=3, actor_width=16, critic_width=16, encoder="entity", embed_width=8,
+                    polar_inputs=True, ego_frame=True, intercept_inputs=True, rel_pos_scale=30.0)
+    return scene, net
+
+
+def _scene_obs(scene, B: int = 6, seed: int = 0) -> torch.Tensor:
+    from mrpm_cli.scene import MRPE
+    from mrpm_cli import rng
+
+    env = MRPE(scene)
+    state, obs = env.reset(rng.train_seeds(seed, 0, B))
+    a = torch.rand(B, scene.n_def, 5, generator=torch.Generator().manual_seed(seed))
+    for _ in range(20):
+        state, obs, _ = env.step(state, a)
+    return obs
+
+
+def test_entity_actor_is_invariant_to_the_order_of_intruder_blocks():
+    scene, net = _entity(2, 3)
+    actors = TeamActors.from_config(2, scene, net, generator=torch.Generator().manual_seed(0))
+    critics = Critics.from_config(scene, net, generator=torch.Generator().manual_seed(1))
+    obs = _scene_obs(scene)
+    # swap intruder blocks 0 and 2 (agents 2 and 4) in both halves
+    blocks = obs.reshape(6, 2, 2, 5, 5).clone()
+    swapped = blocks.clone()
+    swapped[..., 2, :], swapped[..., 4, :] = blocks[..., 4, :], blocks[..., 2, :]
+    swapped = swapped.reshape(6, 2, 50)
+    with torch.no_grad():
+        torch.testing.assert_close(actors(obs[None].expand(2, -1, -1, -1)),
+                                   actors(swapped[None].expand(2, -1, -1, -1)))
+        x, fr = actors.inputs(obs)
+        xs, frs = actors.inputs(swapped)
+        act = torch.rand(6, 2, 5)
+        torch.testing.assert_close(critics(x, act, fr), critics(xs, act, frs))
+
+
+def test_entity_networks_take_other_team_sizes():
+    # one actor's weights play in any case; sizes of every part are the same
+    scene, net = _entity(2, 3)
+    a23 = TeamActors.from_config(1, scene, net, generator=torch.Generator().manual_seed(0))
+    s35, _ = _entity(3, 5)
+    a35 = TeamActors.from_config(1, s35, net)
+    assert a35.agent_dim == a23.agent_dim
+    slot0 = a23.get_slot(0, 0)
+    for slot in range(3):
+        a35.set_slot(0, slot, slot0)
+    obs = _scene_obs(s35)
+    with torch.no_grad():
+        out = a35.forward_team(obs, 0)
+    assert out.shape == (6, 3, 5) and torch.isfinite(out).all()
+    c23 = Critics.from_config(scene, net)
+    c35 = Critics.from_config(s35, net)
+    assert sum(p.numel() for p in c23.parameters()) == sum(p.numel() for p in c35.parameters())
+    c35.load_state_dict(c23.state_dict())
+    x, fr = a35.inputs(obs)
+    assert c35(x, torch.rand(6, 3, 5), fr).shape == (6, 3)
+
+
+def test_entity_critic_sees_the_other_defenders_commands_in_its_own_frame():
+    # critic i's value changes with defender j's action, and the actor update's fresh own
+    # action replaces only critic i's own
+    scene, net = _entity(2, 3)
+    critics = Critics.from_config(scene, net, generator=torch.Generator().manual_seed(1))
+    obs = _scene_obs(scene)
+    x, fr = TeamActors.from_config(1, scene, net).inputs(obs)
+    act = torch.rand(6, 2, 5, generator=torch.Generator().manual_seed(3))
+    other = act.clone()
+    other[:, 1] = 1 - other[:, 1]
+    with torch.no_grad():
+        q, q2 = critics(x, act, fr), critics(x, other, fr)
+        assert (q[:, 0] != q2[:, 0]).all()  # defender 1's action reaches critic 0
+        fresh = torch.rand(6, 2, 5, generator=torch.Generator().manual_seed(4))
+        mixed = critics(x, act, fr, own=fresh)
+        for i in range(2):
+            a_i = act.clone()
+            a_i[:, i] = fresh[:, i]
+            torch.testing.assert_close(mixed[:, i], critics(x, a_i, fr)[:, i])

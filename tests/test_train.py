@@ -12,7 +12,7 @@ import pytest
 
 from mrpm_cli.cli.app import main
 from mrpm_cli.runs.h5 import read_table
-from train_runs import assert_same, metrics, train, train_resume
+from train_runs import assert_resume_equals_one_go, assert_same, metrics, train, train_resume
 
 METHODS = ["mrpm", "mrpm-we", "maddpg", "de"]
 
@@ -145,3 +145,33 @@ def test_evaluate_a_trained_run(tmp_path, capsys):
     (run / "best_team.pt").write_bytes(b"junk")
     assert main(["evaluate", str(run), "--episodes", "8", "-q"]) == 2
     assert "corrupt" in capsys.readouterr().err
+
+
+ENTITY = ["--set", "net.encoder=entity", "--set", "net.embed_width=8", "--set", "net.ego_frame=true",
+          "--set", "net.polar_inputs=true", "--set", "net.intercept_inputs=true"]
+
+
+def test_entity_run_resumes_as_one_go_and_plays_other_cases(tmp_path, capsys, monkeypatch):
+    import json
+
+    from mrpm_cli.runs.h5 import read_table as read
+
+    sets = [ENTITY[i + 1] for i in range(0, len(ENTITY), 2)] + [
+        "maddpg.noise_std_min=0.05", "maddpg.twin_critics=true", "maddpg.critic_atoms=11",
+        "net.layer_norm=true"]
+    assert_resume_equals_one_go(sets, tmp_path, capsys)
+    run = tmp_path / "one"
+    monkeypatch.setenv("MRPM_RUNS_DIR", str(tmp_path / "evals"))
+    for case in ("3v5", "1v1"):
+        code = main(["evaluate", str(run), "--case", case, "--episodes", "16", "--json", "-q"])
+        out, err = capsys.readouterr()
+        assert code == 0, err
+        assert json.loads(out)["episodes"] == 16
+        cols, _ = read(tmp_path / "evals" / f"eval-one-{case}-s0" / "eval.h5")
+        assert len(cols["seed"]) == 16
+    assert not (run / "eval.h5").exists()  # the training run's folder is left as it was
+    # an MLP run plays only its own case
+    mlp = tmp_path / "mlp"
+    assert train(["--generations", "1", "--out", str(mlp)], capsys)[0] == 0
+    assert main(["evaluate", str(mlp), "--case", "3v5", "--episodes", "8", "-q"]) == 2
+    assert "only an entity encoder" in capsys.readouterr().err

@@ -15,7 +15,7 @@ from ..evaluation import Summary, evaluate_into
 from ..policies.scripted import SCRIPTED, make_scripted
 from ..progress import stderr
 from ..runs.folder import prepare_run_folder, runs_dir
-from ..runs.training import best_team_policy
+from ..runs.training import best_team_policy, load_run_config
 from .options import (Case, Device, Json, Out, Preset, Quiet, Seed, Set, Threads, emit_json,
                       load_config, setup_compute)
 
@@ -36,18 +36,23 @@ def evaluate(
 ) -> None:
     """Play N held-out episodes (seeds disjoint from training) with a trained run's best team
     or with scripted defenders; print the success rate with its 95 % Wilson interval and the
-    mean outcomes, and write every episode to eval.h5 in the run folder."""
+    mean outcomes, and write every episode to eval.h5 in the run folder. A run trained with
+    the entity encoder also plays other team sizes (--case): defender k flies the run's
+    actor k mod its n_def, and the episodes go to a folder of their own."""
     if (run is None) == (baseline is None):
         raise ConfigError("give either a RUN folder or --baseline NAME")
     dev = setup_compute(device, threads)
     if run is not None:
-        if case is not None or preset is not None:
-            raise ConfigError("a RUN is evaluated in its own scene: --case and --preset do "
-                              "not apply (use --set to change a field)")
-        cfg, policy = best_team_policy(run, dev, overrides or ())
-        name, folder = run.name, out or run
-        if out is not None:
-            prepare_run_folder(out, cfg, kind="evaluate-run")
+        if preset is not None:
+            raise ConfigError("a RUN is evaluated in its own scene: --preset does not apply "
+                              "(use --case for other team sizes, --set to change a field)")
+        cfg, policy = best_team_policy(run, dev, overrides or (), case)
+        name = run.name
+        own_case = case is None or cfg.scene.case == load_run_config(run).scene.case
+        folder = out or (run if own_case else
+                         runs_dir() / f"eval-{run.name}-{cfg.scene.case}-s{seed}")
+        if out is not None or not own_case:
+            prepare_run_folder(folder, cfg, kind="evaluate-run")
 
         def make_policy(env):
             return policy

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
 import yaml
 
-from ..config import Config, ConfigError, apply_override, from_dict
+from ..config import Config, ConfigError, apply_override, from_dict, parse_case
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
 from ..progress import bars_enabled, progress_bar, stderr
@@ -163,13 +164,24 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
             "best_test_fitness": trainer.best_test_fitness}
 
 
-def best_team_policy(run_dir: Path, device: torch.device, overrides=()):
-    """A run's config (with ``section.key=value`` overrides) and x* as a noise-free scene
-    policy."""
+def best_team_policy(run_dir: Path, device: torch.device, overrides=(), case: str | None = None):
+    """A run's config (with ``section.key=value`` overrides, and in another ``case`` if
+    given) and x* as a noise-free scene policy. In a case with other team sizes (entity
+    encoder only) defender slot k plays the run's actor k mod n_def."""
     cfg, team = load_best_team(run_dir, device)
+    n_trained = cfg.scene.n_def
+    if case is not None:
+        n_def, n_int = parse_case(case)
+        if (n_def, n_int) != (cfg.scene.n_def, cfg.scene.n_int) and cfg.net.encoder != "entity":
+            raise ConfigError(f"{run_dir} was trained on {cfg.scene.case} with net.encoder "
+                              f"{cfg.net.encoder}: only an entity encoder plays another case")
+        cfg = replace(cfg, scene=replace(cfg.scene, n_def=n_def, n_int=n_int))
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
     cfg = cfg.validate()
+    if cfg.scene.n_def != n_trained:
+        per_slot = team.reshape(n_trained, -1)
+        team = per_slot[[k % n_trained for k in range(cfg.scene.n_def)]].reshape(-1)
     actors = TeamActors.from_config(1, cfg.scene, cfg.net, device)
     try:
         actors.load_flat(team.reshape(1, -1).to(device))
