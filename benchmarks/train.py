@@ -22,6 +22,7 @@ Run it on a quiet machine; the thread count and the load are in the header.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import time
@@ -77,7 +78,7 @@ def time_updates(cfg, batches: list[int]) -> list[dict]:
     gen = torch.Generator().manual_seed(1)
     out = []
     for bs in batches:
-        pg.cfg = pg.cfg.__class__(**{**pg.cfg.__dict__, "batch_size": bs})
+        pg.cfg = dataclasses.replace(pg.cfg, batch_size=bs)
         stored = _best(lambda: pg.updates(1, gen), 3)
 
         def recompute():  # the old path: every sampled row's inputs from its observation

@@ -229,6 +229,10 @@ class TrainConfig:
     # stop early once the generations took this many minutes of wall time (0: no cap; the
     # time of the generations themselves, summed over resumes, as metrics.h5's wall_time)
     max_minutes: float = 0.0
+    # compile the network-input transform with torch.compile (inductor; on the CPU it needs a
+    # C compiler) for the rollouts and tests; the same numbers as eager to rounding, a few
+    # minutes of compiling once per process, then about 3x faster inputs (docs/learners.md)
+    compile: bool = False
     # MADDPG alone also plays the 2 n_p K episodes the population plays in MRPM (with x_PG and
     # noise), so all gradient methods see equal environment steps per generation
     equal_episodes: bool = True

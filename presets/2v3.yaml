@@ -55,12 +55,12 @@ maddpg:
   lr_actor: 0.001       # the paper: 0.02
   lr_critic: 0.001
   buffer_size: 500000
-  batch_size: 2048      # the paper: 256; large batches at a low update-to-data ratio (FastTD3)
+  batch_size: 1024      # the paper: 256
   tau: 0.05             # not in the paper; fewer, larger updates track faster
   noise_std: 0.4        # not in the paper: each x_PG episode draws its noise std in
   noise_std_min: 0.05   # [noise_std_min, noise_std] (FastTD3's mixed noise)
-  updates_per_generation: 48
-  episodes_per_generation: 512  # x_PG's parallel exploration episodes per generation
+  updates_per_generation: 150
+  episodes_per_generation: 64  # x_PG's parallel exploration episodes per generation
   warmup: 10000
   n_step: 5             # not in the paper (one-step targets): 5-step TD targets doubled the
                         # 2v3 test SR of the MLP recipe (docs/journal.md)

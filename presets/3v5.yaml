@@ -1,8 +1,8 @@
 # Case 2 of the paper: 3 defenders against 5 intruders. Scene and rewards as SPEC.md but for
-# the interception value (sv_intercept, below). Learner values: a laptop budget (under an
-# hour on a 2-core machine), chosen in the trials of docs/learners.md. At this budget MRPM
-# is level with greedy on 3v5 (SR 5.9 +- 1.6 % over three seeds against 5.2 %) and far
-# below assign (94 %) (docs/results.md).
+# the interception value (sv_intercept, below). Learner values: the 2v3 preset's recipe
+# (docs/learners.md) at a laptop budget of train.max_minutes on a 2-core machine, with the
+# two choices measured on 3v5 with the MLP recipe (velocity commands, one-step targets).
+# Measured results: docs/journal.md.
 scene:
   n_def: 3
   n_int: 5
@@ -35,37 +35,45 @@ reward:
   sv_damaged: -2.0
   sv_end: 5.0           # sign of (d) as SPEC §2 (the paper's print swaps it)
 net:
-  layers: 3             # the paper: 5; 3 runs 1.3x more generations per minute and learned
-                        # no worse in 10-minute trials (docs/learners.md)
+  encoder: entity       # not in the paper: one MLP shared over the intruders and one over the
+                        # other defenders, pooled; any team sizes (policies/networks.py)
+  embed_width: 32
+  layers: 3             # the paper: 5 (the head's dense layers here)
   actor_width: 64       # not in the paper (Table 3 is missing)
-  critic_width: 64
+  critic_width: 128
+  layer_norm: false
   rel_pos_scale: 30.0   # not in the paper: relative positions enter the networks in units of
                         # b_c/30 (the observation is unchanged); 1v1 learned 3-5x faster (docs/learners.md)
   sort_intruders: true  # not in the paper: intruder inputs nearest first, and each agent's distance
   polar_inputs: true    # and direction appended; without them an actor cannot even imitate greedy
   ego_frame: true       # not in the paper: inputs and actor commands in each defender's frame toward
-                        # its nearest intruder; MADDPG then keeps an aim (docs/learners.md, The ego frame)
+                        # its nearest intruder; MADDPG then keeps an aim (docs/learners.md)
   velocity_commands: true  # not in the paper: the ego command is a desired velocity (velocity
-                        # control); SR 1.70 -> 6.58 % on 3v5 at 200 generations (docs/learners.md)
+                        # control); SR 1.70 -> 6.58 % on 3v5 with the MLP recipe (docs/journal.md)
+  intercept_inputs: true  # not in the paper: per intruder, each defender's predicted intercept time
+                        # and its arrival time; SR 56 -> 65 % with the MLP recipe (docs/journal.md)
 maddpg:
   gamma: 0.95
   lr_actor: 0.001       # the paper: 0.02
   lr_critic: 0.001
-  buffer_size: 200000
-  batch_size: 256
-  tau: 0.01             # not in the paper
-  noise_std: 0.3        # not in the paper
-  updates_per_generation: 400  # updates, not episodes, limit learning here (docs/learners.md)
-  episodes_per_generation: 4
-  warmup: 2000
-  n_step: 1             # the paper's one-step target; 5 helped on 2v3 but not on 3v5 (docs/learners.md)
+  buffer_size: 500000
+  batch_size: 1024      # the paper: 256
+  tau: 0.05             # not in the paper; fewer, larger updates track faster
+  noise_std: 0.4        # not in the paper: each x_PG episode draws its noise std in
+  noise_std_min: 0.05   # [noise_std_min, noise_std] (FastTD3's mixed noise)
+  updates_per_generation: 150
+  episodes_per_generation: 64  # x_PG's parallel exploration episodes per generation
+  warmup: 10000
+  n_step: 1             # the paper's one-step target; 5 helped on 2v3 but not on 3v5 with the
+                        # MLP recipe (docs/journal.md)
 de:
   population: 10
   f_s: 0.48
   c_r: 0.25
 train:
-  generations: 200      # the paper: 3.5 million; about 32 minutes here (6.3 per minute, benchmarks/train.py)
-  episodes_per_team: 1
+  generations: 100000   # the paper: 3.5 million; the budget here is max_minutes
+  max_minutes: 55.0
+  episodes_per_team: 8  # the paper: 1; each DE comparison is over 8 shared episodes
   seed: 0
 eval:
   episodes: 100000

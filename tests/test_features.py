@@ -276,3 +276,25 @@ def test_intruder_tokens_by_hand():
     assert int_run.tolist() == [False, True] and mate_run.tolist() == [True]
     torch.testing.assert_close(ints[1, -3:], torch.tensor([0.5, 0.55, 0.8]))
     torch.testing.assert_close(own, torch.tensor([0.5, 0.5, 1.0, 0.0, 1.0] * 2))
+
+
+@pytest.mark.slow
+def test_compiled_inputs_equal_eager_ones():
+    # torch.compile of the input transform (train.compile) gives the eager numbers
+    from mrpm_cli.scene import MRPE
+    from mrpm_cli import rng
+
+    scene = SceneConfig(n_def=2, n_int=3)
+    net = NetConfig(encoder="entity", sort_intruders=True, polar_inputs=True, ego_frame=True,
+                    velocity_commands=True, intercept_inputs=True, rel_pos_scale=30.0)
+    eager = ObservationFeatures.from_config(scene, net)
+    compiled = ObservationFeatures.from_config(scene, net)
+    compiled.compile_inputs()
+    env = MRPE(scene)
+    state, obs = env.reset(rng.train_seeds(0, 0, 64))
+    for batch in (64, 17):  # another batch size: no recompile, same numbers
+        for _ in range(30):
+            state, obs, _ = env.step(state, torch.rand(64, 2, 5))
+        (x, f), (xc, fc) = eager.inputs(obs[:batch]), compiled.inputs(obs[:batch])
+        torch.testing.assert_close(xc, x, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(fc, f, atol=1e-6, rtol=1e-6)

@@ -59,6 +59,8 @@ class Trainer:
         self.method = cfg.train.method
         self.env = MRPE(cfg.scene, device)
         self.features = ObservationFeatures.from_config(cfg.scene, cfg.net, device)
+        if cfg.train.compile:
+            self.features.compile_inputs()
         self.gen = torch.Generator().manual_seed(cfg.train.seed)  # every learner draw
         self.uses_pop = self.method in POPULATION_METHODS
         self.uses_pg = self.method in GRADIENT_METHODS

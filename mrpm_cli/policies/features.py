@@ -202,6 +202,11 @@ class ObservationFeatures(nn.Module):
         """``frame``: ``self.frame(obs)`` when the caller has it already."""
         return self.inputs(obs, frame)[0]
 
+    def compile_inputs(self) -> None:
+        """Replace ``inputs`` by its ``torch.compile``d version (any batch size)."""
+        if not self.is_identity:
+            self.inputs = torch.compile(self.inputs, dynamic=True)
+
     def inputs(self, obs: Tensor, frame: Tensor | None = None, frame_only: bool = False
                ) -> tuple[Tensor, Tensor | None]:
         """(network inputs (..., out_dim), ego frame (..., 2 or 4) or None) in one pass.
