@@ -367,6 +367,29 @@ def from_dict(data: Any) -> Config:
                      for name, cls in sections.items()})
 
 
+# Keys that were removed, with the value at which they changed nothing (None: any value did
+# nothing on its own). A run folder written before their removal still loads when they
+# hold that value; otherwise it is refused.
+RETIRED = {("net", "prior"): "none", ("net", "prior_scale"): None,
+           ("maddpg", "demo_episodes"): 0, ("maddpg", "demo_teacher"): None,
+           ("maddpg", "demo_batch"): None, ("maddpg", "bc_weight"): 0.0}
+
+
+def without_retired(data: Any) -> Any:
+    """A run's saved config (plain data) without the retired keys that did nothing in it."""
+    if not isinstance(data, dict):
+        return data
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for (section, key), off in RETIRED.items():
+        values = out.get(section)
+        if isinstance(values, dict) and key in values:
+            if off is not None and values[key] != off:
+                raise ConfigError(f"{section}.{key}: {values[key]!r} was removed from mrpm "
+                                  f"(docs/journal.md, 2026-12-16); this run cannot be rebuilt")
+            del values[key]
+    return out
+
+
 def resolve_preset(preset: str | Path | None) -> Path:
     """A preset name (``2v3``, ``smoke``) or a path to a YAML file."""
     if preset is None:

@@ -80,3 +80,16 @@ def test_malformed_preset_files(tmp_path):
 
 def test_presets_dir_has_the_four_presets():
     assert {p.stem for p in PRESETS_DIR.glob("*.yaml")} >= {"2v3", "3v5", "paper", "smoke"}
+
+
+def test_a_run_saved_before_a_key_was_removed_loads_while_it_held_it_off():
+    from mrpm_cli.config import without_retired
+
+    cfg = build_config("smoke").to_dict()
+    old = {**cfg, "net": {**cfg["net"], "prior": "none", "prior_scale": 1.0},
+           "maddpg": {**cfg["maddpg"], "demo_episodes": 0, "demo_teacher": "assign",
+                      "demo_batch": 64, "bc_weight": 0.0}}
+    assert from_dict(without_retired(old)) == build_config("smoke")
+    used = {**old, "net": {**old["net"], "prior": "assign"}}
+    with pytest.raises(ConfigError, match="net.prior: 'assign' was removed"):
+        without_retired(used)

@@ -18,7 +18,8 @@ import numpy as np
 import torch
 import yaml
 
-from ..config import Config, ConfigError, apply_override, from_dict, parse_case
+from ..config import (Config, ConfigError, apply_override, from_dict, parse_case,
+                      without_retired)
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
 from ..progress import bars_enabled, progress_bar, stderr
@@ -44,7 +45,7 @@ def load_run_config(run_dir: Path) -> Config:
     except (yaml.YAMLError, OSError, UnicodeDecodeError):
         raise ConfigError(f"{path} is not readable YAML") from None
     try:
-        return from_dict(data).validate()
+        return from_dict(without_retired(data)).validate()
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
