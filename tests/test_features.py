@@ -5,7 +5,7 @@ import torch
 
 from mrpm_cli.config import ConfigError, NetConfig, SceneConfig
 from mrpm_cli.policies.features import ObservationFeatures, _command, _rotate
-from mrpm_cli.policies.scripted import accel_to_action
+from mrpm_cli.policies.intercept import accel_to_action
 from mrpm_cli.scene.geometry import clip_norm
 from mrpm_cli.policies.networks import Critics, TeamActors, make_target
 

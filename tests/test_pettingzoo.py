@@ -14,7 +14,7 @@ from pettingzoo.test import parallel_api_test  # noqa: E402
 
 from mrpm_cli import rng  # noqa: E402
 from mrpm_cli.config import build_config  # noqa: E402
-from mrpm_cli.policies.scripted import accel_to_action  # noqa: E402
+from mrpm_cli.policies.intercept import accel_to_action  # noqa: E402
 from mrpm_cli.pettingzoo import MRPEParallelEnv, parallel_env  # noqa: E402
 from mrpm_cli.rewards import variant_reward  # noqa: E402
 from mrpm_cli.scene.rollout import play  # noqa: E402

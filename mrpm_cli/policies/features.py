@@ -41,7 +41,7 @@ import torch
 from torch import nn
 
 from ..config import NetConfig, SceneConfig
-from .scripted import accel_to_action, action_command, intercept_time
+from .intercept import accel_to_action, action_command, intercept_time
 
 Tensor = torch.Tensor
 
