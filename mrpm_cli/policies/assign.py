@@ -19,9 +19,10 @@ import math
 import torch
 
 from ..config import SceneConfig
-from ..scene.geometry import clip_norm, norm2 as _norm, unit
+from ..scene.geometry import clip_norm, cnorm, norm2 as _norm, unit
 from .defenders import Scripted
-from .intercept import BIG as _BIG, accel_to_action, dot as _dot, fill as _fill, intercept_time
+from .intercept import (BIG as _BIG, accel_to_action, cdot, cunit, dot as _dot, fill as _fill,
+                        intercept_time, intercept_time_cf, select)
 
 __all__ = ["Assign"]
 
@@ -141,6 +142,9 @@ class Assign(Scripted):
         if isinstance(hold_radii, (int, float)):
             hold_radii = (float(hold_radii),)
         self.hold_radii = tuple(float(h) for h in hold_radii)
+        # Every mode's first leg cruises at one speed: the plan computes that leg once.
+        self._one_speed = len(set(self.approach_speeds)
+                              | ({scene_cfg.def_v_max} if self.hold_radii else set())) == 1
         self.strike_time = strike_time
         self.strike_dist = strike_dist
         self.hold_brake = hold_brake
@@ -203,34 +207,39 @@ class Assign(Scripted):
         arrive = ((r0 + lag - cfg.region_radius) / u).clamp(min=0)
         return q, e_in * u, arrive
 
-    def _leg(self, r, u, w, speed, coast_iters: int = 0):
+    def _leg(self, r, u, w, speed):
         """Time to intercept a target at relative position r (..., 2) with velocity u,
         starting with velocity w and cruising at ``speed`` (float or broadcastable
         tensor); and the intercept point relative to the start."""
+        tau = intercept_time(r, u, w, speed, self.cfg.def_a_max, self.leg_iters)
+        return tau, r + u * tau[..., None]
+
+    def _cleg(self, r, u, w, speed, coast_iters: int = 0):
+        """``_leg`` on component-first vectors (2, ...), with the optional coasting bound."""
         am = self.cfg.def_a_max
-        tau = intercept_time(r, u, w, speed, am, self.leg_iters)
+        tau = intercept_time_cf(r, u, w, speed, am, self.leg_iters)
         if coast_iters > 0:
             # The bounded-acceleration bound: the coasting miss r + (u - w) tau must be
             # coverable by a_max alone, 0.5 a_max tau^2; bisection between the cruise time
             # (where it may not hold yet) and a time where it surely holds.
             rel = u - w
             lo = tau
-            sr = _norm(rel)
-            hi = torch.maximum((sr + torch.sqrt(sr * sr + 2 * am * _norm(r))) / am, lo)
-            need = 0.5 * am * lo * lo < _norm(r + rel * lo[..., None])
+            sr = cnorm(rel)
+            hi = torch.maximum((sr + torch.sqrt(sr * sr + 2 * am * cnorm(r))) / am, lo)
+            need = 0.5 * am * lo * lo < cnorm(r + rel * lo)
             for _ in range(coast_iters):
                 mid = 0.5 * (lo + hi)
-                ok = 0.5 * am * mid * mid >= _norm(r + rel * mid[..., None])
+                ok = 0.5 * am * mid * mid >= cnorm(r + rel * mid)
                 hi = torch.where(ok, mid, hi)
                 lo = torch.where(ok, lo, mid)
             tau = torch.where(need, hi, tau)
-        return tau, r + u * tau[..., None]
+        return tau, r + u * tau
 
     def _coast_time(self, r, w, grid):
         """The first t on ``grid`` (refined linearly) with |r + w t| <= 0.5 a_max t^2."""
         am = self.cfg.def_a_max
-        zem = r[..., None, :] + w[..., None, :] * grid[:, None]  # (..., K, 2)
-        gap = 0.5 * am * grid * grid - _norm(zem)  # >= 0: coverable
+        zem = r.movedim(-1, 0)[..., None] + w.movedim(-1, 0)[..., None] * grid  # (2, ..., K)
+        gap = 0.5 * am * grid * grid - cnorm(zem)  # >= 0: coverable
         ok = gap >= 0
         last = torch.full_like(ok[..., 0], grid.shape[0] - 1, dtype=torch.long)
         k = torch.where(ok.any(-1), ok.to(torch.int8).argmax(-1), last)
@@ -246,7 +255,9 @@ class Assign(Scripted):
         """The best plan: per defender the first running intruder of its chain (B, n_def),
         -1 where the chain has none, and the index of that leg's mode (B, n_def), into
         approach_speeds then hold_radii. Tensors are laid out sequence-first, batch-last,
-        (n_k, n_modes, n_def, B, ...), so that the tree and plan gathers copy whole rows."""
+        (n_k, n_modes, n_def, B), vectors component-first (2, n_k, n_modes, n_def, B), so
+        that the tree and plan gathers copy whole rows and every kernel runs over the
+        contiguous batch (intercept.py)."""
         b = dp.shape[0]
         nd = self.nd
         vm, am = self.cfg.def_v_max, self.cfg.def_a_max
@@ -254,59 +265,84 @@ class Assign(Scripted):
         ns = modes.shape[0]
         sp = modes[None, :, 0, None, None]  # (1, n_modes, 1, 1): cruise speed
         hr = modes[None, :, 1, None, None]  # hold radius, 0: no hold
-        center = self._center(dp)
-        qT, uT = q.transpose(0, 1), u.transpose(0, 1)  # (M, B, 2)
+        center = self._center(dp)[:, None, None, None, None]  # (2, 1, 1, 1, 1)
+        qT, uT = q.permute(2, 1, 0), u.permute(2, 1, 0)  # (2, M, B)
         aT, rT = arrive.T, irun.T  # (M, B)
         alive = dalive.T[None, None]  # (1, 1, nd, B)
         shape0 = (1, ns, nd, b)
-        pos = [dp.transpose(0, 1)[None, None].expand(*shape0, 2)]
-        vel = [dv.transpose(0, 1)[None, None].expand(*shape0, 2)]
+        pos = [dp.permute(2, 1, 0)[:, None, None].expand(2, *shape0)]
+        vel = [dv.permute(2, 1, 0)[:, None, None].expand(2, *shape0)]
         t = [torch.zeros(shape0, device=dp.device, dtype=dp.dtype)]
         slack = [torch.full_like(t[0], _BIG)]
         total = [torch.zeros_like(t[0])]
         first = [torch.full(shape0, -1, device=dp.device, dtype=torch.long)]
         for k in range(1, self._max_len + 1):
             parent, last = lv[k]
-            p0, w0, t0 = pos[-1][parent], vel[-1][parent], t[-1][parent]
+            p0, w0, t0 = pos[-1][:, parent], vel[-1][:, parent], t[-1][parent]
             f0 = first[-1][parent]
-            qj, uj = qT[last][:, None, None], uT[last][:, None, None]  # (n_k, 1, 1, B, 2)
+            qj, uj = qT[:, last][:, :, None, None], uT[:, last][:, :, None, None]  # (2,n_k,1,1,B)
             aj, rj = aT[last][:, None, None], rT[last][:, None, None]  # (n_k, 1, 1, B)
-            lead = f0 < 0  # this is the chain's first running leg: the mode applies
-            speed = torch.where(lead, sp, torch.full_like(sp, vm))
-            tau, aim = self._leg(qj + uj * t0[..., None] - p0, uj, w0, speed,
-                                 self.plan_coast_iters)
-            w_new = unit(aim) * speed[..., None]
+            if k == 1 and self._one_speed:
+                # Every chain's first leg, from the defenders' own state at the one cruise
+                # speed of every mode: the same for every mode, computed once.
+                speed = sp[:, :1]
+                tau, aim = self._cleg(qj + uj * t0[:, :1] - p0[:, :, :1], uj, w0[:, :, :1],
+                                      speed, self.plan_coast_iters)
+                lead = True
+            else:
+                lead = f0 < 0  # this is the chain's first running leg: the mode applies
+                speed = select(lead, sp, vm)
+                tau, aim = self._cleg(qj + uj * t0 - p0, uj, w0, speed, self.plan_coast_iters)
+            more = k < self._max_len  # the last level's end points and velocities go unused
+            if more:
+                w_new = cunit(aim) * speed
             if self.hold_radii:
                 # Hold: wait at rest on the intruder's line, hold_radius from the centre,
                 # and strike when it comes; feasible if the defender is there in time.
-                t_hold = (_norm(qj - center) - hr) / self.cfg.int_v_max  # (n_k, nm, 1, B)
-                x_rel = qj + uj * t_hold[..., None] - p0
+                t_hold = (cnorm(qj - center) - hr) / self.cfg.int_v_max  # (n_k, nm, 1, B)
+                x_rel = qj + uj * t_hold - p0
                 # To a fixed point: (distance + turning loss) / v_max, then braking to rest.
-                turn = vm * unit(x_rel) - w0
-                t_ready = (_norm(x_rel) + _dot(turn, turn) / (2 * am)) / vm
+                turn = vm * cunit(x_rel) - w0
+                t_ready = (cnorm(x_rel) + cdot(turn, turn) / (2 * am)) / vm
                 t_ready = t0 + t_ready + vm / (2 * am)
-                hold = lead & (hr > 0) & (t_hold > 0) & (t_ready <= t_hold)
-                tau = torch.where(hold, t_hold + self.strike_time - t0, tau)
-                aim = torch.where(hold[..., None], x_rel, aim)
-                w_new = torch.where(hold[..., None], torch.zeros_like(w_new), w_new)
-            rj = rj.expand_as(tau)
-            t_new = torch.where(rj, t0 + tau, t0)
-            s_new = torch.where(rj, aj - t_new, torch.full_like(t_new, _BIG))
-            s_new = torch.where(alive | ~rj, s_new, torch.full_like(s_new, -_BIG))
-            pos.append(torch.where(rj[..., None], p0 + aim, p0))
-            vel.append(torch.where(rj[..., None], w_new, w0))
+                hold = (hr > 0) & (t_hold > 0) & (t_ready <= t_hold)
+                if lead is not True:
+                    hold = lead & hold
+                tau = select(hold, t_hold + self.strike_time - t0, tau)
+                if more:
+                    aim = select(hold, x_rel, aim)
+                    w_new = w_new * (~hold).to(w_new.dtype)
+            shape = (*t0.shape[:1], ns, nd, b)
+            rj = rj.expand(shape)
+            tau = tau.expand(shape)
+            m = rj.to(tau.dtype)  # the masks as products: torch.where is slow (select)
+            t_new = t0 + tau * m  # t0 where the intruder is done
+            s_new = select(rj, aj - t_new, _BIG)
+            s_new = select(alive | ~rj, s_new, -_BIG)
+            if more:
+                pos.append(p0 + aim * m)
+                vel.append(select(rj, w_new, w0))
             t.append(t_new)
             slack.append(torch.minimum(slack[-1][parent], s_new))
-            total.append(total[-1][parent] + torch.where(rj, t_new, torch.zeros_like(t_new)))
+            total.append(total[-1][parent] + t_new * m)
             first.append(torch.where((f0 < 0) & rj, last[:, None, None, None].expand_as(f0), f0))
-        # Per sequence, the best first-leg mode by the sequence's own score.
+        # Per sequence, the best first-leg mode by the sequence's own score (the first of
+        # equals, as argmax; a loop over the few modes: argmax over a middle axis is slow).
         slack_s, t_s, total_s = (torch.cat(x, 0) for x in (slack, t, total))  # (S, ns, nd, B)
-        own = (slack_s.clamp(max=self.slack_cap) - self.makespan_weight * t_s
-               - self.total_weight * total_s)
-        pick = own.argmax(1, keepdim=True)  # (S, 1, nd, B)
-        slack_s, t_s, total_s = (x.gather(1, pick)[:, 0] for x in (slack_s, t_s, total_s))
+        own = slack_s.clamp(max=self.slack_cap) - self.makespan_weight * t_s
+        if self.total_weight != 0:
+            own = own - self.total_weight * total_s
+        best_own, mode_s = own[:, 0], torch.zeros_like(first[0][0, 0]).expand_as(own[:, 0])
+        slack_b, t_b, total_b = slack_s[:, 0], t_s[:, 0], total_s[:, 0]
+        for j in range(1, ns):
+            better = own[:, j] > best_own
+            best_own = select(better, own[:, j], best_own)
+            mode_s = torch.where(better, j, mode_s)
+            slack_b = select(better, slack_s[:, j], slack_b)
+            t_b = select(better, t_s[:, j], t_b)
+            total_b = select(better, total_s[:, j], total_b)
+        slack_s, t_s, total_s = slack_b, t_b, total_b  # (S, nd, B)
         first_s = torch.cat(first, 0)[:, 0]  # (S, nd, B): the same for every speed
-        mode_s = pick[:, 0]  # (S, nd, B)
         # Per sequence (S, nd, B) -> rows (3, nd * S, B): every plan gathers whole rows.
         metrics = torch.stack([slack_s, t_s, total_s], 0)
         s_count = metrics.shape[1]
@@ -349,7 +385,8 @@ class Assign(Scripted):
         modes = self._tables(dp.device, dp.dtype)[3]
         speed, hold_r = modes[mode, 0], modes[mode, 1]
         self.last_hold_radius = hold_r  # diagnostics: (B, n_def), 0 where pursuing at once
-        if self.idle == "chase":  # back up: the running intruder this defender reaches first
+        if self.idle == "chase" and not bool((targets >= 0).all()):
+            # Back up: the running intruder this defender reaches first.
             tau, _ = self._leg(q[:, None] - dp[:, :, None], u[:, None], dv[:, :, None], vm)
             tau = torch.where(irun[:, None], tau, torch.full_like(tau, torch.inf))
             backup = torch.where(irun.any(-1, keepdim=True), tau.argmin(-1),

@@ -15,7 +15,7 @@ import torch
 from ..scene.geometry import clip_norm, cnorm
 
 __all__ = ["BIG", "accel_to_action", "action_command", "cdot", "cunit", "dot", "fill",
-           "intercept_time", "intercept_time_cf", "lead_time"]
+           "intercept_time", "intercept_time_cf", "lead_time", "select"]
 
 BIG = 1e6  # a time (s) no episode reaches: "never" in slack and time computations
 
@@ -51,10 +51,19 @@ def cdot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 
 def cunit(v: torch.Tensor, eps: float = 1e-12) -> torch.Tensor:
-    """v / |v| of component-first vectors, the unit of a zero vector zero; the same bits
-    as ``scene.geometry.unit`` (which divides, where ``geometry.cunit`` multiplies)."""
+    """v / |v| of component-first vectors, the unit of a zero vector zero: the same values
+    as ``scene.geometry.unit`` (which divides, where ``geometry.cunit`` multiplies), with
+    the mask as a product (a zero may keep v's sign)."""
     n = cnorm(v)
-    return torch.where(n > eps, v / n.clamp(min=eps), torch.zeros_like(v))
+    return v / n.clamp(min=eps) * (n > eps).to(v.dtype)
+
+
+def select(cond: torch.Tensor, x: torch.Tensor | float, y: torch.Tensor | float) -> torch.Tensor:
+    """``torch.where(cond, x, y)`` for finite floats, as x m + y (1 - m): the same values
+    (a zero may change sign), and several times faster on the CPU, where ``torch.where``
+    costs about ten multiplies."""
+    m = cond.to(x.dtype if torch.is_tensor(x) else y.dtype)
+    return x * m + y * (1 - m)
 
 
 def lead_time(r: torch.Tensor, u: torch.Tensor, speed: float) -> torch.Tensor:
@@ -74,19 +83,24 @@ def intercept_time_cf(r: torch.Tensor, u: torch.Tensor, w: torch.Tensor,
                       iters: int = 2) -> torch.Tensor:
     """``intercept_time`` on component-first vectors r, u, w (2, ...) -> tau (...)."""
     d = cunit(r)
+    a = cdot(u, u) - speed * speed  # < 0 while the pursuer is the faster
+    a4 = 4 * a
+    a2 = 2 * a.clamp(max=-1e-6)
+    ru, rr = cdot(r, u), cdot(r, r)
     tau = None
-    for _ in range(iters):  # the turning loss depends on the intercept direction
-        sd = d * speed
-        loss = cdot(sd - w, sd - w) / (2 * a_max)
-        a = cdot(u, u) - speed * speed  # < 0 while the pursuer is the faster
-        b = 2 * (cdot(r, u) + speed * loss)
-        c = cdot(r, r) - loss * loss
-        disc = (b * b - 4 * a * c).clamp(min=0)
-        a = torch.where(a < -1e-6, a, torch.full_like(a, -1e-6))
-        tau = ((-b - torch.sqrt(disc)) / (2 * a)).clamp(min=0, max=BIG)
+    for k in range(iters):  # the turning loss depends on the intercept direction
+        e = d * speed - w
+        loss = cdot(e, e) / (2 * a_max)
+        b = 2 * (ru + speed * loss)
+        c = rr - loss * loss
+        disc = (b * b - a4 * c).clamp(min=0)
+        tau = ((-b - torch.sqrt(disc)) / a2).clamp(min=0, max=BIG)
         tau = torch.maximum(tau, loss / speed)
-        aim = r + u * tau
-        d = torch.where(cdot(aim, aim) > 1e-12, cunit(aim), d)
+        if k + 1 < iters:
+            aim = r + u * tau
+            n2 = cdot(aim, aim)
+            # |aim|^2 > 1e-12 implies |aim| > 1e-12: unit(aim) is aim / |aim| there
+            d = select(n2 > 1e-12, aim / torch.sqrt(n2).clamp(min=1e-12), d)
     return tau
 
 
@@ -96,9 +110,8 @@ def intercept_time(r: torch.Tensor, u: torch.Tensor, w: torch.Tensor,
     ``speed`` to meet a target at relative position r (..., 2) with constant velocity u:
     |r + u tau| = speed tau - |speed d - w|^2 / (2 a_max), the cruise less the distance lost
     turning to the intercept direction d (``iters`` fixed-point passes over d). At most BIG."""
-    r, u, w = torch.broadcast_tensors(r, u, w)
-    return intercept_time_cf(r.movedim(-1, 0), u.movedim(-1, 0), w.movedim(-1, 0), speed,
-                           a_max, iters)
+    r, u, w = (x.movedim(-1, 0).contiguous() for x in torch.broadcast_tensors(r, u, w))
+    return intercept_time_cf(r, u, w, speed, a_max, iters)
 
 
 def fill(a: torch.Tensor, e: torch.Tensor, a_max: float) -> torch.Tensor:
