@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from mrpm_cli import rng
-from mrpm_cli.config import RewardConfig, SceneConfig
+from mrpm_cli.config import RewardConfig, SceneConfig, build_config
 from mrpm_cli.policies import SCRIPTED, accel_to_action, make_scripted
 from mrpm_cli.scene.mrpe import MRPE
 from mrpm_cli.scene.rollout import play
@@ -150,3 +150,35 @@ def test_follows_the_scene_dtype(name):
         actions = policy(state, obs)
         assert actions.dtype == torch.float64 and actions.shape == (4, cfg.n_def, 5)
         state, obs, _ = env.step(state, actions)
+
+
+# assign's episodes as the code before its speed-up played them (commit b9437cc, float64
+# scene): per-episode success on held-out seeds 0.., the sum of every action value and the
+# sum weighted by position (defender, action) over all steps. A faster assign must fly the
+# same episodes.
+ASSIGN_REFERENCE = {
+    "2v3": (48, "111101001001111111110111111101011111111101111111",
+            16616.521195394664, 83931.57208626923),
+    "3v5": (24, "111111110111111111111111", 17827.593511873034, 133184.99326220446),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ASSIGN_REFERENCE))
+def test_assign_plays_the_committed_episodes(case):
+    n, wins, total, weighted = ASSIGN_REFERENCE[case]
+    cfg = build_config(case, case=case)
+    env = MRPE(cfg.scene, dtype=torch.float64)
+    policy = make_scripted("assign", cfg.scene)
+    sums = []
+
+    def recorded(state, obs):
+        a = policy(state, obs)
+        w = torch.arange(1, a[0].numel() + 1, dtype=a.dtype).reshape(a.shape[1:])
+        sums.append(torch.stack([a.sum(), (a * w).sum()]))
+        return a
+
+    res = play(env, recorded, rng.eval_seeds(0, 0, n), cfg.reward)
+    assert "".join("1" if x else "0" for x in res.success.tolist()) == wins
+    got = torch.stack(sums).sum(0)
+    assert float(got[0]) == pytest.approx(total, rel=1e-9)
+    assert float(got[1]) == pytest.approx(weighted, rel=1e-9)
