@@ -110,6 +110,7 @@ def evaluate_into(folder: Path, cfg: Config, make_policy: Callable[[MRPE], Polic
                   quiet: bool = False) -> dict:
     """Evaluate, write every episode to ``folder/eval.h5`` (atomically) and return the
     report that ``mrpm evaluate --json`` prints."""
+    from .runs.folder import shown_path
     from .runs.h5 import write_atomic_table
 
     t0 = time.perf_counter()
@@ -120,4 +121,4 @@ def evaluate_into(folder: Path, cfg: Config, make_policy: Callable[[MRPE], Polic
         "policy": name, "case": cfg.scene.case, "seed": seed, "episodes": episodes,
         "seconds": seconds})
     return {"policy": name, "case": cfg.scene.case, "seed": seed, **summary.to_dict(),
-            "seconds": round(seconds, 3), "eval_file": str(path)}
+            "seconds": round(seconds, 3), "eval_file": shown_path(path)}

@@ -38,6 +38,25 @@ def test_evaluate_json_and_eval_file(tmp_path, capsys):
     assert not list(out_dir.glob("*.tmp"))
 
 
+def test_written_paths_are_relative_to_the_working_directory(tmp_path, capsys, monkeypatch):
+    """An absolute path inside the working directory is recorded relative to it (committed
+    results name their folders from the repository root); one outside it as given."""
+    monkeypatch.chdir(tmp_path)
+    argv = ["evaluate", "--baseline", "static", "--case", "1v1", "--episodes", "8",
+            "--out", str(tmp_path / "runs" / "a"), "--json", "-q"]
+    monkeypatch.setattr(sys, "argv", ["mrpm", *argv])  # command.txt records sys.argv
+    code, out, err = run(argv, capsys)
+    assert code == 0, err
+    assert json.loads(out)["eval_file"] == "runs/a/eval.h5"
+    command = (tmp_path / "runs" / "a" / "command.txt").read_text()
+    assert "--out runs/a" in command and str(tmp_path) not in command
+    from mrpm_cli.runs.folder import shown_command, shown_path
+
+    assert shown_path("/elsewhere/x") == "/elsewhere/x" and shown_path("rel/x") == "rel/x"
+    assert shown_command(["train", f"--out={tmp_path}/r", "--set", "a.b=1"]) == \
+        "mrpm train --out=r --set a.b=1"
+
+
 def test_evaluate_is_repeatable(tmp_path, capsys):
     args = ["evaluate", "--baseline", "greedy", "--case", "3v5", "--episodes", "24",
             "--json", "-q", "--seed", "3"]

@@ -4,6 +4,7 @@ reuse of finished runs, a killed sweep resumed, Ray, and bad input."""
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -65,6 +66,25 @@ def test_rerun_reuses_finished_runs(compare_sweep, capsys):
     summary = json.loads(out)
     assert summary["jobs"] == 3 and summary["failed"] == []
     assert [r["row"] for r in summary["rows"]] == ["MRPM", "DE", "greedy"]
+
+
+def test_a_moved_sweep_names_its_runs_where_they_are(compare_sweep, tmp_path, capsys,
+                                                     monkeypatch):
+    """Paths in a sweep's results name the folders from the working directory, also for
+    runs reused from a sweep folder that was moved (as committed results are)."""
+    shutil.copytree(compare_sweep, tmp_path / "moved")
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(["compare", "--case", "2v3", "--methods", "mrpm,de,greedy",
+                          "--seeds", "1", "--out", str(tmp_path / "moved"), "--json", *FAST],
+                         capsys)
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["sweep"] == "moved" and summary["table_md"] == "moved/table.md"
+    results = json.loads((tmp_path / "moved" / "results.json").read_text())["results"]
+    for r in results:
+        assert r["run"] == f"moved/runs/{r['name']}"
+        assert r["eval"]["eval_file"] == f"moved/runs/{r['name']}/eval.h5"
+        assert r.get("train", {"run": r["run"]})["run"] == r["run"]
 
 
 def test_killed_sweep_resumes(tmp_path):

@@ -15,15 +15,17 @@ from pathlib import Path
 from typing import Iterator
 
 from ..config import ConfigError
+from ..runs.folder import shown_path
 from .jobs import Job, finished_result, run_job
 
 EXECUTORS = ("local", "ray")
 
 
-def _safe_run(job: Job, sweep_dir: str, device: str, threads: int) -> dict:
+def _safe_run(job: Job, sweep_dir: str, device: str, threads: int,
+              shown_dir: str | None = None) -> dict:
     """``run_job`` that returns its failure instead of raising it (picklable)."""
     try:
-        return run_job(job, Path(sweep_dir), device, threads)
+        return run_job(job, Path(sweep_dir), device, threads, shown_dir)
     except Exception as exc:  # a failed run is reported, the sweep goes on
         return {"job": job.to_dict(), "name": job.name,
                 "error": f"{type(exc).__name__}: {exc}",
@@ -70,8 +72,9 @@ def run_ray(jobs: list[Job], sweep_dir: Path, address: str | None, device: str
     try:
         task = ray.remote(num_cpus=1, num_gpus=1 if device.startswith("cuda") else 0,
                           max_retries=2)(_safe_run)
-        pending = {task.remote(job, str(sweep_dir.resolve()), device, 1): job
-                   for job in jobs}
+        # Workers write to the absolute folder; the results name it as the caller does.
+        pending = {task.remote(job, str(sweep_dir.resolve()), device, 1, shown_path(sweep_dir)):
+                   job for job in jobs}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:

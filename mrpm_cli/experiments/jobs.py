@@ -16,7 +16,7 @@ from pathlib import Path
 from ..config import Config, ConfigError, load_config
 from ..evaluation import evaluate_into
 from ..policies.scripted import SCRIPTED, make_scripted
-from ..runs.folder import json_text, write_text_atomic
+from ..runs.folder import json_text, shown_path, write_text_atomic
 
 RESULT = "result.json"
 
@@ -69,9 +69,21 @@ def _holds_config(folder: Path, cfg: Config) -> bool:
     return load_run_config(folder).to_dict() == cfg.to_dict()
 
 
+def located(result: dict, shown: str) -> dict:
+    """``result`` with its run folder (and that folder's files) named ``shown``: where the
+    run is now, however the folder was named when it ran (moved sweeps, Ray workers)."""
+    result = {**result, "run": shown}
+    if "train" in result:
+        result["train"] = {**result["train"], "run": shown}
+    if "eval" in result:
+        result["eval"] = {**result["eval"], "eval_file": str(Path(shown) / "eval.h5")}
+    return result
+
+
 def finished_result(sweep_dir: Path, job: Job) -> dict | None:
     """The stored result of ``job`` if it already ran to the end with these settings: the
-    same job and the same resolved config (so an edited preset is not silently reused)."""
+    same job and the same resolved config (so an edited preset is not silently reused),
+    with its paths naming the folder where it is now."""
     folder = job_folder(sweep_dir, job)
     try:
         result = json.loads((folder / RESULT).read_text())
@@ -80,27 +92,31 @@ def finished_result(sweep_dir: Path, job: Job) -> dict | None:
     if result.get("job") != job.to_dict():
         return None
     try:
-        return result if _holds_config(folder, job.config()) else None
+        same = _holds_config(folder, job.config())
     except ConfigError:
         return None
+    return located(result, shown_path(folder)) if same else None
 
 
-def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) -> dict:
+def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1,
+            shown_dir: str | None = None) -> dict:
     """Run one job to its end (reusing whatever of it is already on disk) and return its
-    result, also written to ``result.json`` in the job's folder."""
+    result, also written to ``result.json`` in the job's folder. Paths in the result name
+    the sweep folder as ``shown_dir`` (default: ``shown_path(sweep_dir)``)."""
     from ..device import resolve_device, set_threads
     from ..runs.folder import prepare_run_folder
     from ..runs.training import best_team_policy, start_run, train
 
+    folder = job_folder(sweep_dir, job)
+    shown = str(Path(shown_dir) / "runs" / job.name) if shown_dir else shown_path(folder)
     done = finished_result(sweep_dir, job)
     if done is not None:
-        return done
+        return located(done, shown)
     set_threads(threads)
     dev = resolve_device(device)
     cfg = job.config()
-    folder = job_folder(sweep_dir, job)
     t0 = time.perf_counter()
-    result: dict = {"job": job.to_dict(), "name": job.name, "run": str(folder)}
+    result: dict = {"job": job.to_dict(), "name": job.name, "run": shown}
     if job.scripted:
         prepare_run_folder(folder, cfg, kind="evaluate-baseline")
         make_policy = lambda env: make_scripted(job.method, cfg.scene)  # noqa: E731
@@ -119,5 +135,6 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) ->
     result["eval"] = evaluate_into(folder, cfg, make_policy, job.name, job.episodes,
                                    job.eval_seed, dev, quiet=True)
     result["seconds"] = round(time.perf_counter() - t0, 3)
+    result = located(result, shown)
     write_text_atomic(folder / RESULT, json_text(result, indent=1))
     return result

@@ -14,7 +14,7 @@ import yaml
 
 from ..config import ConfigError
 from ..progress import progress_bar, stderr
-from ..runs.folder import json_text, write_text_atomic
+from ..runs.folder import json_text, shown_path, write_text_atomic
 from .executors import run_jobs
 from .jobs import Job, job_folder
 from .tables import csv_text, markdown, row_label, table_rows
@@ -45,7 +45,7 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
             bar.advance(1, f"{len(results)} done, {len(failed)} failed")
     order = list(dict.fromkeys(row_label(j.to_dict(), by) for j in jobs))
     rows = table_rows(results, by, order)
-    summary = {"sweep": str(sweep_dir), "rows": rows, "jobs": len(jobs),
+    summary = {"sweep": shown_path(sweep_dir), "rows": rows, "jobs": len(jobs),
                "failed": [f["name"] for f in failed]}
     if not tables:
         return summary
@@ -56,8 +56,8 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
     results.sort(key=lambda r: r["name"])
     write_text_atomic(sweep_dir / "results.json",
                       json_text({"spec": spec, "results": results, "failed": failed}, indent=1))
-    return {**summary, "table_md": str(sweep_dir / "table.md"),
-            "table_csv": str(sweep_dir / "table.csv"), "figures": figures}
+    return {**summary, "table_md": shown_path(sweep_dir / "table.md"),
+            "table_csv": shown_path(sweep_dir / "table.csv"), "figures": figures}
 
 
 def check_sweep_folder(sweep_dir: Path) -> None:
@@ -82,6 +82,6 @@ def learning_curves(jobs: list[Job], sweep_dir: Path, by: str) -> list[str]:
         runs = [job_folder(sweep_dir, j) for j in jobs if j.case == case and not j.scripted
                 and (job_folder(sweep_dir, j) / "metrics.h5").is_file()]
         if runs:
-            figures.append(str(plot_curves(runs, sweep_dir / f"curves-{case}.png",
-                                           group_by=by)))
+            figures.append(shown_path(plot_curves(runs, sweep_dir / f"curves-{case}.png",
+                                                  group_by=by)))
     return figures

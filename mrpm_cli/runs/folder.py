@@ -23,6 +23,30 @@ def runs_dir() -> Path:
     return Path(os.environ.get(RUNS_ENV, "runs"))
 
 
+def shown_path(path: str | Path) -> str:
+    """How a path is recorded in the files a command writes (and in its --json): relative
+    to the working directory where it lies inside it, else as given. Run from the
+    repository root, committed results then name their folders relative to that root,
+    never by a machine's absolute path."""
+    p = Path(path)
+    if p.is_absolute():
+        try:
+            return str(p.relative_to(Path.cwd()))
+        except ValueError:
+            return str(p)
+    return str(p)
+
+
+def shown_command(argv: list[str]) -> str:
+    """``mrpm ARGS`` as typed, with every absolute path inside the working directory
+    written relative to it (shown_path); ``--out=/abs/dir`` forms too."""
+    def one(arg: str) -> str:
+        key, eq, value = arg.partition("=") if arg.startswith("--") else ("", "", arg)
+        return key + eq + shown_path(value) if value.startswith(os.sep) else arg
+
+    return shlex.join(["mrpm", *(one(a) for a in argv)])
+
+
 def package_version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -74,7 +98,7 @@ def prepare_run_folder(path: Path, cfg: Config, kind: str) -> Path:
     except OSError as exc:
         raise ConfigError(f"cannot create run folder {path}: {exc.strerror}") from None
     write_text_atomic(path / "config.yaml", to_yaml(cfg))
-    write_text_atomic(path / "command.txt", shlex.join(["mrpm", *sys.argv[1:]]) + "\n")
+    write_text_atomic(path / "command.txt", shown_command(sys.argv[1:]) + "\n")
     meta = {"kind": kind, "mrpm_version": package_version(), "git_sha": git_sha(),
             "created": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     write_text_atomic(path / "meta.yaml", yaml.safe_dump(meta, sort_keys=False))

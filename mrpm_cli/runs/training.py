@@ -23,7 +23,7 @@ from ..policies.networks import TeamActors, team_policy
 from ..policies.prior import make_prior, with_prior
 from ..progress import bars_enabled, progress_bar, stderr
 from .checkpoint import CheckpointError, list_checkpoints, load_checkpoint, save_checkpoint
-from .folder import prepare_run_folder
+from .folder import prepare_run_folder, shown_path
 from .h5 import read_table, write_atomic_table
 
 METRICS = "metrics.h5"
@@ -154,7 +154,7 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
             if g % t.checkpoint_every == 0:
                 checkpoint()
     checkpoint()
-    return {"run": str(run_dir), "method": cfg.train.method, "variant": cfg.reward.variant,
+    return {"run": shown_path(run_dir), "method": cfg.train.method, "variant": cfg.reward.variant,
             "case": cfg.scene.case, "generations": trainer.generation,
             "env_steps": trainer.env_steps, "grad_updates": trainer.grad_updates,
             "wall_time": round(trainer.wall_time, 3),
