@@ -125,3 +125,23 @@ def test_wilson_interval_edges():
     assert wilson_interval(0, 100)[0] == 0.0 and wilson_interval(100, 100)[1] == 1.0
     low, high = wilson_interval(50, 100)
     assert low == pytest.approx(0.4038, abs=1e-4) and high == pytest.approx(0.5962, abs=1e-4)
+
+
+COMMITTED_RUN = "results/compare-2v3/runs/2v3-mrpm-full-s0"
+
+
+def test_diagnose_failures_of_a_committed_run_beside_a_baseline(capsys, monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.chdir(Path(__file__).parent.parent)
+    code, out, err = run(["diagnose", "failures", COMMITTED_RUN, "--baseline", "greedy",
+                          "--episodes", "16", "--json"], capsys)
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["case"] == "2v3" and report["episodes"] == 16
+    assert list(report["policies"]) == ["greedy", COMMITTED_RUN]
+    for t in report["policies"].values():
+        assert 0.0 <= t["success"] <= 1.0 and len(t["done_times"]) == 3
+        assert sum(t["split"].values()) == 16
+    code, _, err = run(["diagnose", "failures", COMMITTED_RUN, "--case", "3v5"], capsys)
+    assert code == 2 and "is a 2v3 run, not 3v5" in err

@@ -7,6 +7,7 @@ import sys
 import typer
 
 from ..config import ConfigError
+from .diagnose import diagnose_app
 from .evaluate import evaluate
 from .figures import plot, replay
 from .sweep import ablate, compare
@@ -25,6 +26,7 @@ app.command("ablate", short_help="MRPM-II sweep: reward variants x seeds, then t
 app.command("validate-intruders", short_help="The paper's Fig. 3: do intruders reach the region against weak defenders?")(validate_intruders)
 app.command("plot", short_help="Learning curves of runs or sweeps (paper Figs. 4-7) as a PNG.")(plot)
 app.command("replay", short_help="Draw one evaluation episode's trajectories (paper Figs. 8-9), optionally a GIF.")(replay)
+app.add_typer(diagnose_app, name="diagnose", short_help="Diagnostics: how trained runs and scripted defenders fail (failures).")
 
 
 def _version(value: bool) -> None:

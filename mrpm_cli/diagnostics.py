@@ -1,42 +1,35 @@
-"""Where do defenders fail? Interceptions per defender, timing, and the last intruder.
+"""Where do defenders fail? Interceptions per defender, timing, and the last intruder
+(``mrpm diagnose failures``).
 
-    python benchmarks/failures.py [RUN ...] [--baselines assign,greedy] [--case 2v3]
-                                  [--episodes 1000] [--seed 1] [--threads 1]
-
-A diagnostic: it plays each trained run's x* (noise-free) and each scripted defender on
-the same *training* seeds (``rng.train_seeds(seed, ...)``; tune on these, never on
-evaluation seeds) and prints, per policy:
+``failure_table`` plays one policy on a batch of episodes, every step recorded, and
+measures:
 
 - SR, damaged and arrived intruders;
 - how the interceptions split over the defenders (each episode's counts, highest first,
   e.g. "2+1": one defender intercepted two intruders, the other one);
 - the median time at which the 1st, 2nd, ... intruder was done (damaged or arrived);
+- the pursuit cosine: the mean cosine between each running defender's acceleration
+  command and the direction to its nearest running intruder, over every step and over the
+  2 s after the intruder it was nearest to was done while others still run (a defender
+  that re-targets at once stays near 1);
 - over the episodes in which exactly one intruder arrived: at the moment the other
   intruders were all done, that intruder's distance from the region's centre, the
   nearest and farthest defender's distance to it, the time it had left, and the nearest
   and farthest defender's distance to it just before it arrived.
-
-The runs must be of the case given (their scene replaces the case's preset).
 """
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
 import numpy as np
 import torch
 
-from mrpm_cli import rng
-from mrpm_cli.config import build_config
-from mrpm_cli.policies.scripted import action_command, make_scripted
-from mrpm_cli.runs.training import best_team_policy
-from mrpm_cli.scene import MRPE
-from mrpm_cli.scene.rollout import play
+from .policies.intercept import action_command
+from .scene import MRPE
+from .scene.rollout import play
 
 
 def failure_table(env: MRPE, policy, seeds: torch.Tensor, reward) -> dict:
-    """The measures of the module doc for one policy on ``seeds``."""
+    """The measures of the module doc for one policy on ``seeds`` (a JSON-ready dict)."""
     nd, dt = env.n_def, env.cfg.dt
     with torch.inference_mode():
         res = play(env, policy, seeds, reward, record=True)
@@ -97,45 +90,3 @@ def _retargeting(rec, nd: int, window: int) -> dict:
     sel = valid & after
     return {"cos_all": float(cos[valid].mean()),
             "cos_after_loss": float(cos[sel].mean()) if sel.any() else float("nan")}
-
-
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="*", type=Path, help="trained run folders")
-    ap.add_argument("--baselines", default="assign,greedy", help="scripted defenders")
-    ap.add_argument("--case", default="2v3")
-    ap.add_argument("--episodes", type=int, default=1000)
-    ap.add_argument("--seed", type=int, default=1, help="training seed space to draw from")
-    ap.add_argument("--threads", type=int, default=1)
-    args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    device = torch.device("cpu")
-    cfg = build_config(None, args.case, [])
-    seeds = rng.train_seeds(args.seed, 0, args.episodes, device)
-    policies = {name: (cfg, make_scripted(name, cfg.scene))
-                for name in filter(None, args.baselines.split(","))}
-    for run in args.runs:
-        policies[str(run)] = best_team_policy(run, device)
-    print(f"{args.case}, {args.episodes} training-seed episodes (seed space {args.seed})")
-    print("last intruder (episodes with one arrival): its distance from the centre when "
-          "the others were done, nearest/farthest defender to it then, time it had left, "
-          "nearest/farthest defender to it as it arrived")
-    for name, (pcfg, policy) in policies.items():
-        t = failure_table(MRPE(pcfg.scene, device), policy, seeds, pcfg.reward)
-        print(f"\n{name}: SR {t['success']:.1%}, damaged {t['damaged']:.2f}, "
-              f"arrived {t['arrived']:.2f}")
-        print("  interceptions per defender:",
-              ", ".join(f"{k}: {v}" for k, v in t["split"].items()))
-        print("  median time the k-th intruder was done (s):", t["done_times"])
-        print(f"  pursuit cosine (command vs direction to the nearest intruder): "
-              f"{t['cos_all']:.2f} over all steps, {t['cos_after_loss']:.2f} in the 2 s after "
-              f"the defender's nearest intruder was done")
-        if t["last_intruder"] is not None:
-            c, dn, df, left, en, ef = t["last_intruder"]
-            print(f"  last intruder ({t['last_intruder_episodes']} episodes): {c} from the "
-                  f"centre; defenders {dn} / {df} from it, {left} s left; "
-                  f"{en} / {ef} as it arrived")
-
-
-if __name__ == "__main__":
-    main()
