@@ -38,6 +38,25 @@ def test_evaluate_json_and_eval_file(tmp_path, capsys):
     assert not list(out_dir.glob("*.tmp"))
 
 
+def test_written_paths_are_relative_to_the_working_directory(tmp_path, capsys, monkeypatch):
+    """An absolute path inside the working directory is recorded relative to it (committed
+    results name their folders from the repository root); one outside it as given."""
+    monkeypatch.chdir(tmp_path)
+    argv = ["evaluate", "--baseline", "static", "--case", "1v1", "--episodes", "8",
+            "--out", str(tmp_path / "runs" / "a"), "--json", "-q"]
+    monkeypatch.setattr(sys, "argv", ["mrpm", *argv])  # command.txt records sys.argv
+    code, out, err = run(argv, capsys)
+    assert code == 0, err
+    assert json.loads(out)["eval_file"] == "runs/a/eval.h5"
+    command = (tmp_path / "runs" / "a" / "command.txt").read_text()
+    assert "--out runs/a" in command and str(tmp_path) not in command
+    from mrpm_cli.runs.folder import shown_command, shown_path
+
+    assert shown_path("/elsewhere/x") == "/elsewhere/x" and shown_path("rel/x") == "rel/x"
+    assert shown_command(["train", f"--out={tmp_path}/r", "--set", "a.b=1"]) == \
+        "mrpm train --out=r --set a.b=1"
+
+
 def test_evaluate_is_repeatable(tmp_path, capsys):
     args = ["evaluate", "--baseline", "greedy", "--case", "3v5", "--episodes", "24",
             "--json", "-q", "--seed", "3"]
@@ -106,3 +125,23 @@ def test_wilson_interval_edges():
     assert wilson_interval(0, 100)[0] == 0.0 and wilson_interval(100, 100)[1] == 1.0
     low, high = wilson_interval(50, 100)
     assert low == pytest.approx(0.4038, abs=1e-4) and high == pytest.approx(0.5962, abs=1e-4)
+
+
+COMMITTED_RUN = "results/compare-2v3/runs/2v3-mrpm-full-s0"
+
+
+def test_diagnose_failures_of_a_committed_run_beside_a_baseline(capsys, monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.chdir(Path(__file__).parent.parent)
+    code, out, err = run(["diagnose", "failures", COMMITTED_RUN, "--baseline", "greedy",
+                          "--episodes", "16", "--json"], capsys)
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["case"] == "2v3" and report["episodes"] == 16
+    assert list(report["policies"]) == ["greedy", COMMITTED_RUN]
+    for t in report["policies"].values():
+        assert 0.0 <= t["success"] <= 1.0 and len(t["done_times"]) == 3
+        assert sum(t["split"].values()) == 16
+    code, _, err = run(["diagnose", "failures", COMMITTED_RUN, "--case", "3v5"], capsys)
+    assert code == 2 and "is a 2v3 run, not 3v5" in err

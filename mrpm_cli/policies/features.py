@@ -24,7 +24,7 @@ only decide what the first dense layer of an actor or critic sees (``net.*`` key
   output too. ``frame`` carries the own velocity v / v_max,def for it.
 - ``intercept`` (``net.intercept_inputs``): for every intruder (in the order of the
   intruder blocks), the predicted time each defender needs to intercept it (this defender
-  first, then the others by index; ``scripted.intercept_time`` at v_max,def from the
+  first, then the others by index; ``intercept.intercept_time`` at v_max,def from the
   defender's velocity, with the turning loss) and its own straight-line arrival time at
   the region at v_max,int, from the current half: n_int (n_def + 1) values, each
   min(t, T) / 10 s; a done intruder or a done defender gives T / 10 ("never"). These are
@@ -44,7 +44,7 @@ from torch import nn
 
 from ..config import NetConfig, SceneConfig
 from ..scene.geometry import first_argmin
-from .scripted import accel_to_action, action_command, cintercept_time
+from .intercept import accel_to_action, action_command, intercept_time_cf
 
 Tensor = torch.Tensor
 
@@ -298,8 +298,10 @@ class ObservationFeatures(nn.Module):
         ix, iy = now[nd:, 0] * A, now[nd:, 1] * A  # (n_int, R), relative to this defender
         ux, uy = now[nd:, 2] * V + own_vx, now[nd:, 3] * V + own_vy
         i_run = now[nd:, 4] > 0.5
-        tau = cintercept_time(ix[None] - sx[:, None], iy[None] - sy[:, None], ux[None], uy[None],
-                              wx[:, None], wy[:, None], V, m.def_a_max)  # (nd, n_int, R)
+        r = torch.stack([ix[None] - sx[:, None], iy[None] - sy[:, None]])  # (2, nd, n_int, R)
+        u = torch.stack([ux, uy])[:, None]  # (2, 1, n_int, R)
+        w = torch.stack([wx, wy])[:, :, None]  # (2, nd, 1, R)
+        tau = intercept_time_cf(r, u, w, V, m.def_a_max)  # (nd, n_int, R)
         tau = torch.where(d_run[:, None] & i_run[None], tau, torch.full_like(tau, m.horizon))
         cx = now[0, 0] * A - self.origin[0, 0].to(now.dtype) * A + ix
         cy = now[0, 1] * A - self.origin[0, 1].to(now.dtype) * A + iy
