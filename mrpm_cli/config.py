@@ -8,6 +8,7 @@ that a researcher might want to change.
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import typing
 from dataclasses import dataclass, field, fields, replace
@@ -16,13 +17,34 @@ from typing import Any
 
 import yaml
 
+from . import names
+from .errors import ConfigError, echo
+from .paths import check_path
+
+__all__ = ["Config", "ConfigError", "build_config", "load_config", "parse_case"]
+
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
-METHODS = ("mrpm", "mrpm-we", "maddpg", "de")
+METHODS = names.METHODS
 DEFAULT_PRESET = "2v3"
 
-
-class ConfigError(ValueError):
-    """A preset, override or case that cannot be used; the message is one line for stderr."""
+# Bounds that hold for every config (checked by ``Config.validate``, with the reason in the
+# message). Floats must be finite and at most FLOAT_LIMIT in size: the scene, rewards and
+# networks compute in float32 (largest value 3.4e38), and sums over an episode of values
+# beyond this overflow it into inf or NaN results. Integers must fit in int64 tensors.
+FLOAT_LIMIT = 1e6
+INT_LIMIT = 1 << 62
+# At most MAX_TEAM defenders and MAX_TEAM intruders: every step checks each pair of agents
+# for collisions and each defender observes 10 (N + M) values, so a batch's tensors grow
+# with the square of the agents (64v64 at the default batch of 4096 episodes already holds
+# 1.3 GB in one observation).
+MAX_TEAM = 64
+# At most MAX_STEPS steps per episode (scene.horizon / scene.dt): the rollout keeps every
+# step's rewards of every episode of a batch.
+MAX_STEPS = 100_000
+# Episode numbers and evaluation seeds are packed into 64-bit episode seeds (rng.py): the
+# low 32 bits count episodes, the seed selects one of 2^30 seed spaces.
+MAX_EPISODES = 1 << 32
+MAX_SEED = 1 << 30
 
 
 @dataclass(frozen=True)
@@ -56,7 +78,8 @@ class SceneConfig:
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.horizon / self.dt))
+        steps = self.horizon / self.dt
+        return int(round(steps)) if math.isfinite(steps) else MAX_STEPS + 1
 
     @property
     def obs_dim(self) -> int:
@@ -69,11 +92,20 @@ class SceneConfig:
     def validate(self) -> None:
         _require(self.n_def >= 1, "scene.n_def must be at least 1")
         _require(self.n_int >= 1, "scene.n_int must be at least 1")
+        _require(self.n_def <= MAX_TEAM and self.n_int <= MAX_TEAM,
+                 f"scene.n_def and scene.n_int must be at most {MAX_TEAM}, not "
+                 f"{self.n_def}v{self.n_int}: each step checks every pair of agents and each "
+                 f"defender observes 10 values per agent, so memory grows with the square "
+                 f"of the team")
         for name in ("arena", "region_radius", "horizon", "dt", "def_a_max", "def_v_max",
                      "int_a_max", "int_v_max", "d_col", "d_nei"):
             _require(getattr(self, name) > 0, f"scene.{name} must be positive")
         _require(self.dt <= self.horizon, "scene.dt must not exceed scene.horizon")
-        _require(abs(self.horizon / self.dt - self.n_steps) < 1e-6,
+        steps = self.horizon / self.dt
+        _require(steps <= MAX_STEPS,
+                 f"scene.horizon / scene.dt is {steps:.4g} steps, at most {MAX_STEPS}: the "
+                 f"rollout keeps every step of every episode of a batch")
+        _require(abs(steps - self.n_steps) < 1e-6,
                  "scene.horizon must be a whole number of scene.dt steps")
         r = self.arena / 2
         cx, cy = self.center
@@ -85,7 +117,8 @@ class SceneConfig:
             lo, hi = getattr(self, name)
             _require(0 <= lo <= hi <= 1, f"scene.{name} must be [lo, hi] with 0 <= lo <= hi <= 1")
         _require(self.intruders in ("proposed", "random"),
-                 f"scene.intruders must be 'proposed' or 'random', not {self.intruders!r}")
+                 f"scene.intruders must be 'proposed' or 'random', not "
+                 f"{echo(repr(self.intruders))}")
         _require(self.evasion_gain >= 0 and self.random_accel_std >= 0 and self.k_rho >= 0
                  and self.k_v >= 0, "scene gains must not be negative")
 
@@ -103,10 +136,9 @@ class RewardConfig:
     sv_end: float = 5.0  # (d) episode end: +5 T_c on success, -5 T_c otherwise
 
     def validate(self) -> None:
-        from .rewards import VARIANTS
-
-        _require(self.variant in VARIANTS,
-                 f"reward.variant must be one of {', '.join(VARIANTS)}, not {self.variant!r}")
+        _require(self.variant in names.VARIANTS,
+                 f"reward.variant must be one of {', '.join(names.VARIANTS)}, not "
+                 f"{echo(repr(self.variant))}")
 
 
 @dataclass(frozen=True)
@@ -235,14 +267,15 @@ class TrainConfig:
 
     def validate(self) -> None:
         _require(self.method in METHODS,
-                 f"train.method must be one of {', '.join(METHODS)}, not {self.method!r}")
+                 f"train.method must be one of {', '.join(METHODS)}, not "
+                 f"{echo(repr(self.method))}")
         _require(self.max_env_steps >= 0, "train.max_env_steps must not be negative")
         for name in ("sync_every", "test_every", "test_episodes", "checkpoint_every",
                      "keep_checkpoints"):
             _require(getattr(self, name) >= 1, f"train.{name} must be at least 1")
         _require(self.generations >= 1, "train.generations must be at least 1")
         _require(self.episodes_per_team >= 1, "train.episodes_per_team must be at least 1")
-        _require(0 <= self.seed < (1 << 30), "train.seed must be in [0, 2^30)")
+        _require(0 <= self.seed < MAX_SEED, "train.seed must be in [0, 2^30)")
 
 
 @dataclass(frozen=True)
@@ -254,9 +287,10 @@ class EvalConfig:
     seed: int = 0  # evaluation seed; its episodes lie in a space disjoint from training (rng.py)
 
     def validate(self) -> None:
-        _require(self.episodes >= 1, "eval.episodes must be at least 1")
+        _require(1 <= self.episodes <= MAX_EPISODES,
+                 "eval.episodes must be in 1..2^32 (episode numbers are 32 bits, rng.py)")
         _require(self.batch_size >= 1, "eval.batch_size must be at least 1")
-        _require(0 <= self.seed < (1 << 30), "eval.seed must be in [0, 2^30)")
+        _require(0 <= self.seed < MAX_SEED, "eval.seed must be in [0, 2^30)")
 
 
 @dataclass(frozen=True)
@@ -272,8 +306,15 @@ class Config:
     eval: EvalConfig = field(default_factory=EvalConfig)
 
     def validate(self) -> "Config":
+        """The one check of every value (presets, overrides, stored run configs): numbers
+        finite and in range first, then each section's own rules, then the rules across
+        sections. Returns self; raises ConfigError with a one-line message."""
+        for f in fields(self):
+            _check_numbers(getattr(self, f.name), f.name, float)
         for f in fields(self):
             getattr(self, f.name).validate()
+        for f in fields(self):  # after the sections' own bounds, which say more
+            _check_numbers(getattr(self, f.name), f.name, int)
         _require(self.net.prior == "none" or not self.maddpg.demo_episodes,
                  "maddpg.demo_episodes needs net.prior: none")
         return self
@@ -284,10 +325,25 @@ class Config:
 
 def _require_scripted(key: str, name: str, also: tuple[str, ...] = ()) -> None:
     """``name`` (setting ``key``) must be a scripted defender's, or one of ``also``."""
-    from .policies.scripted import SCRIPTED  # here: scripted.py imports this module
+    known = (*also, *names.SCRIPTED)
+    _require(name in known, f"unknown {key} '{echo(name)}' (known: {', '.join(known)})")
 
-    known = (*also, *SCRIPTED)
-    _require(name in known, f"unknown {key} '{name}' (known: {', '.join(known)})")
+
+def _check_numbers(section: Any, name: str, kind: type) -> None:
+    """Every float (``kind`` float) of a section finite and at most FLOAT_LIMIT in size, or
+    every integer (``kind`` int) within INT_LIMIT (see their comments for why)."""
+    for f in fields(section):
+        value = getattr(section, f.name)
+        for v in value if isinstance(value, tuple) else (value,):
+            if isinstance(v, bool) or not isinstance(v, kind):
+                continue
+            if isinstance(v, float):
+                _require(math.isfinite(v), f"{name}.{f.name} must be a finite number, not {v}")
+                _require(abs(v) <= FLOAT_LIMIT,
+                         f"{name}.{f.name} is {v:.4g}, beyond +-{FLOAT_LIMIT:.0e}: the scene "
+                         f"and the learners compute in float32")
+            elif isinstance(v, int):
+                _require(abs(v) <= INT_LIMIT, f"{name}.{f.name} is too large (at most 2^62)")
 
 
 def _require(ok: bool, message: str) -> None:
@@ -305,31 +361,50 @@ def _plain(value: Any) -> Any:
 
 # ---------------------------------------------------------------- building from data
 
+# A number as people write it. YAML 1.1 (PyYAML) reads 1e-1, 1E5 or 5e+2 as strings (its
+# floats need a dot); these are read as the numbers they are.
+_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+def _number(value: Any) -> Any:
+    """``value``, or the float a numeric string such as '1e-1' spells."""
+    if isinstance(value, str) and len(value) <= 100 and _NUMBER.match(value.strip()):
+        return float(value)
+    return value
+
+
 def _coerce(value: Any, typ: Any, where: str) -> Any:
-    """Check ``value`` against the annotation ``typ``; ints are accepted for floats."""
+    """Check ``value`` against the annotation ``typ``; ints are accepted for floats, and
+    numbers written as strings ('1e-1') for both."""
     origin = typing.get_origin(typ)
     if origin is tuple:
         args = typing.get_args(typ)
         if not isinstance(value, (list, tuple)) or len(value) != len(args):
-            raise ConfigError(f"{where} must be a list of {len(args)} numbers, got {value!r}")
+            raise ConfigError(f"{where} must be a list of {len(args)} numbers, "
+                              f"got {echo(repr(value))}")
         return tuple(_coerce(v, a, where) for v, a in zip(value, args))
     if typ is float:
+        value = _number(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where} must be a number, got {value!r}")
-        return float(value)
+            raise ConfigError(f"{where} must be a number, got {echo(repr(value))}")
+        try:
+            return float(value)
+        except OverflowError:  # an int beyond float range
+            raise ConfigError(f"{where} is too large") from None
     if typ is int:
+        value = _number(value)
         if isinstance(value, bool) or not isinstance(value, int):
             if isinstance(value, float) and value.is_integer():
                 return int(value)
-            raise ConfigError(f"{where} must be an integer, got {value!r}")
+            raise ConfigError(f"{where} must be an integer, got {echo(repr(value))}")
         return value
     if typ is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{where} must be true or false, got {value!r}")
+            raise ConfigError(f"{where} must be true or false, got {echo(repr(value))}")
         return value
     if typ is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{where} must be a string, got {value!r}")
+            raise ConfigError(f"{where} must be a string, got {echo(repr(value))}")
         return value
     raise TypeError(f"unsupported config type {typ!r}")  # a programming error, not user input
 
@@ -345,9 +420,9 @@ def _build_section(cls: type, data: Any, name: str) -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"section '{name}' must be a mapping")
     types = _section_types(cls)
-    unknown = sorted(set(data) - set(types))
+    unknown = sorted(map(str, set(data) - set(types)))
     if unknown:
-        raise ConfigError(f"unknown key '{name}.{unknown[0]}' (known: {', '.join(types)})")
+        raise ConfigError(f"unknown key '{name}.{echo(unknown[0])}' (known: {', '.join(types)})")
     return cls(**{k: _coerce(v, types[k], f"{name}.{k}") for k, v in data.items()})
 
 
@@ -358,9 +433,9 @@ def from_dict(data: Any) -> Config:
     if not isinstance(data, dict):
         raise ConfigError("a preset must be a YAML mapping of sections")
     sections = _section_types(Config)
-    unknown = sorted(set(data) - set(sections))
+    unknown = sorted(map(str, set(data) - set(sections)))
     if unknown:
-        raise ConfigError(f"unknown section '{unknown[0]}' (known: {', '.join(sections)})")
+        raise ConfigError(f"unknown section '{echo(unknown[0])}' (known: {', '.join(sections)})")
     return Config(**{name: _build_section(cls, data.get(name), name)
                      for name, cls in sections.items()})
 
@@ -369,15 +444,16 @@ def resolve_preset(preset: str | Path | None) -> Path:
     """A preset name (``2v3``, ``smoke``) or a path to a YAML file."""
     if preset is None:
         preset = DEFAULT_PRESET
-    path = Path(preset)
+    path = check_path(preset, "preset")
     if path.suffix in (".yaml", ".yml") or path.exists():
         if not path.is_file():
-            raise ConfigError(f"preset file not found: {path}")
+            raise ConfigError(f"preset file not found: {echo(path)}")
         return path
     named = PRESETS_DIR / f"{preset}.yaml"
-    if not named.is_file():
+    if not check_path(named, "preset").is_file():
         known = sorted(p.stem for p in PRESETS_DIR.glob("*.yaml"))
-        raise ConfigError(f"unknown preset '{preset}' (known: {', '.join(known)}, or a .yaml path)")
+        raise ConfigError(f"unknown preset '{echo(preset)}' (known: {', '.join(known)}, "
+                          f"or a .yaml path)")
     return named
 
 
@@ -388,45 +464,49 @@ def load_preset(preset: str | Path | None) -> Config:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"preset {path} is not valid YAML{at}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read preset {path}: {exc}") from None
+        raise ConfigError(f"preset {echo(path)} is not valid YAML{at}") from None
+    except (ValueError, RecursionError):  # e.g. an integer of 10^5 digits, [[[[...]]]]
+        raise ConfigError(f"preset {echo(path)} holds a value that cannot be read") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read preset {echo(path)}: {exc.strerror or exc}") from None
     try:
         return from_dict(data)
     except ConfigError as exc:
-        raise ConfigError(f"preset {path}: {exc}") from None
+        raise ConfigError(f"preset {echo(path)}: {exc}") from None
 
 
-_CASE = re.compile(r"^\s*(\d+)\s*v\s*(\d+)\s*$", re.IGNORECASE)
+_CASE = re.compile(r"^\s*(\d{1,30})\s*v\s*(\d{1,30})\s*$", re.IGNORECASE | re.ASCII)
 
 
 def parse_case(case: str) -> tuple[int, int]:
-    """``"3v5"`` -> (3, 5)."""
+    """``"3v5"`` -> (3, 5); team sizes beyond MAX_TEAM are refused by the validation."""
     m = _CASE.match(case)
     if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1:
-        raise ConfigError(f"unknown case '{case}': write it as NvM with N, M >= 1, e.g. 2v3")
+        raise ConfigError(f"unknown case '{echo(case)}': write it as NvM with N, M >= 1, "
+                          f"e.g. 2v3")
     return int(m.group(1)), int(m.group(2))
 
 
 def apply_override(cfg: Config, assignment: str) -> Config:
     """Apply one ``section.key=value`` override; the value is parsed as YAML."""
     if "=" not in assignment:
-        raise ConfigError(f"override '{assignment}' must look like section.key=value")
+        raise ConfigError(f"override '{echo(assignment)}' must look like section.key=value")
     key, raw = assignment.split("=", 1)
     parts = key.strip().split(".")
     if len(parts) != 2:
-        raise ConfigError(f"override key '{key}' must look like section.key")
+        raise ConfigError(f"override key '{echo(key)}' must look like section.key")
     section, name = parts
     sections = _section_types(Config)
     if section not in sections:
-        raise ConfigError(f"unknown section '{section}' in override (known: {', '.join(sections)})")
+        raise ConfigError(f"unknown section '{echo(section)}' in override "
+                          f"(known: {', '.join(sections)})")
     types = _section_types(sections[section])
     if name not in types:
-        raise ConfigError(f"unknown key '{section}.{name}' (known: {', '.join(types)})")
+        raise ConfigError(f"unknown key '{section}.{echo(name)}' (known: {', '.join(types)})")
     try:
         value = yaml.safe_load(raw)
-    except yaml.YAMLError:
-        raise ConfigError(f"cannot parse the value in override '{assignment}'") from None
+    except (yaml.YAMLError, ValueError, RecursionError):
+        raise ConfigError(f"cannot parse the value in override '{echo(assignment)}'") from None
     value = _coerce(value, types[name], f"{section}.{name}")
     return replace(cfg, **{section: replace(getattr(cfg, section), **{name: value})})
 

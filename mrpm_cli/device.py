@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import torch
 
-from .config import ConfigError
+from .errors import ConfigError, echo
+
+MAX_THREADS = 1024
 
 
 def resolve_device(name: str | None = None) -> torch.device:
@@ -14,19 +16,19 @@ def resolve_device(name: str | None = None) -> torch.device:
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     try:
         device = torch.device(name)
-    except RuntimeError:
-        raise ConfigError(f"unknown device '{name}' (use cpu, cuda, cuda:N or auto)") from None
+    except (RuntimeError, ValueError, OverflowError):
+        raise ConfigError(f"unknown device '{echo(name)}' (use cpu, cuda, cuda:N or auto)") from None
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError("--device cuda was asked for but torch sees no CUDA device here")
     if device.type not in ("cpu", "cuda"):
-        raise ConfigError(f"unsupported device '{name}' (use cpu, cuda, cuda:N or auto)")
+        raise ConfigError(f"unsupported device '{echo(name)}' (use cpu, cuda, cuda:N or auto)")
     return device
 
 
 def set_threads(threads: int | None) -> int:
     """Pin torch's intra-op threads (parallel jobs must split the cores); returns the count."""
     if threads is not None:
-        if threads < 1:
-            raise ConfigError("--threads must be at least 1")
+        if not 1 <= threads <= MAX_THREADS:
+            raise ConfigError(f"--threads must be in 1..{MAX_THREADS}, not {echo(threads)}")
         torch.set_num_threads(threads)
     return torch.get_num_threads()

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from . import rng
-from .config import Config
+from .config import Config, ConfigError
 from .progress import progress_bar
 from .scene import MRPE
 from .scene.rollout import EpisodeResults, Policy, play
@@ -21,6 +21,17 @@ from .scene.rollout import EpisodeResults, Policy, play
 EPISODE_COLUMNS = ("seed", "success", "damaged_intruders", "arrived_intruders",
                    "surviving_defenders", "completion_time", "team_fitness",
                    "team_reward_full", "team_reward", "member_fitness")
+
+
+def scripted_policy(name: str, scene_cfg):
+    """The scripted defender ``name`` for the scene, or ConfigError (one line) when it
+    cannot play it (``assign`` enumerates its plans and refuses cases with too many)."""
+    from .policies.scripted import make_scripted
+
+    try:
+        return make_scripted(name, scene_cfg)
+    except (KeyError, ValueError) as exc:
+        raise ConfigError(str(exc).strip("'\"")) from None
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:

@@ -3,13 +3,15 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from . import names
 from .config import ConfigError, SceneConfig
+from .errors import echo
+from .paths import atomic_write, check_path
 
 GROUP_BY = ("auto", "method", "variant")
 X_AXES = {"generation": "generation", "env_steps": "environment steps"}
@@ -17,7 +19,7 @@ PANELS = (("reward_full_mean", "(a) team reward $R_T$"),
           ("fitness_max", "(b) best team fitness $F_T$"),
           ("test_success_rate", "(c) test success rate"))
 METHOD_LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE"}
-VARIANTS = ("full", "u", "ur", "uc")
+VARIANTS = names.VARIANTS
 
 
 def _pyplot():
@@ -29,19 +31,28 @@ def _pyplot():
     return plt
 
 
+def figure_target(out: Path, what: str = "--out") -> Path:
+    """``out`` as a figure file to write, checked before any work: a path the file system
+    takes, not a folder, with a format matplotlib writes."""
+    out = check_path(out, what)
+    if out.is_dir():
+        raise ConfigError(f"{what} {echo(out)} is a folder: give a file name, such as "
+                          f"{echo(out / 'figure.png')}")
+    fmt = out.suffix.lstrip(".").lower() or "png"
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    if fmt not in FigureCanvasBase.get_supported_filetypes():
+        raise ConfigError(f"cannot write a figure as '.{echo(fmt)}' (use .png, .pdf or .svg)")
+    return out
+
+
 def _save(fig, out: Path, dpi: int = 120) -> Path:
     """Save ``fig`` to ``out`` through a temporary name in the same folder, then close it."""
-    out = Path(out)
-    fmt = out.suffix.lstrip(".").lower() or "png"
     try:
-        if fmt not in fig.canvas.get_supported_filetypes():
-            raise ConfigError(f"cannot write a figure as '.{fmt}' (use .png, .pdf or .svg)")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(f".{out.stem}.tmp.{fmt}")
-        fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise ConfigError(f"cannot write {out}: {exc.strerror or exc}") from None
+        out = figure_target(out, "figure")
+        fmt = out.suffix.lstrip(".").lower() or "png"
+        with atomic_write(out, "figure") as tmp:
+            fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
     finally:
         _pyplot().close(fig)
     return out
@@ -57,13 +68,16 @@ def find_runs(paths) -> list[Path]:
     """Training run folders given directly or found anywhere below the given folders,
     sorted; ConfigError for a path that does not exist or holds no run."""
     found: set[Path] = set()
-    for path in map(Path, paths):
+    for path in paths:
+        path = check_path(path, "RUN_OR_SWEEP")
         if not path.exists():
-            raise ConfigError(f"{path} does not exist")
+            raise ConfigError(f"{echo(path)} does not exist")
+        if not path.is_dir():
+            raise ConfigError(f"{echo(path)} is a file, not a run or sweep folder")
         runs = {path} if _is_run(path) else {
             m.parent for m in path.rglob("metrics.h5") if _is_run(m.parent)}
         if not runs:
-            raise ConfigError(f"{path} holds no training run (no folder with config.yaml "
+            raise ConfigError(f"{echo(path)} holds no training run (no folder with config.yaml "
                               "and metrics.h5)")
         found |= runs
     return sorted(found)
@@ -413,13 +427,8 @@ def animate_episode(trace: EpisodeTrace, scene_cfg: SceneConfig, out: Path, titl
     palette = images[-1].quantize(128, method=Image.Quantize.MEDIANCUT)  # one palette, fast
     images = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
     out = Path(out)
-    tmp = out.with_name(f".{out.stem}.tmp.gif")
     durations = [int(1000 / fps)] * (len(images) - 1) + [1500]  # hold the end
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(out, "animation") as tmp:
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
                        duration=durations, loop=0)
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise ConfigError(f"cannot write {out}: {exc.strerror or exc}") from None
     return out

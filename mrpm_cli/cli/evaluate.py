@@ -11,10 +11,12 @@ from rich.console import Console
 from rich.table import Table
 
 from ..config import ConfigError
-from ..evaluation import Summary, evaluate_into
-from ..policies.scripted import SCRIPTED, make_scripted
+from ..errors import echo
+from ..evaluation import Summary, evaluate_into, scripted_policy
+from ..names import SCRIPTED
+from ..paths import check_path
 from ..progress import stderr
-from ..runs.folder import prepare_run_folder, runs_dir
+from ..runs.folder import check_claim, claim_folder, runs_dir, write_records
 from ..runs.training import best_team_policy
 from .options import (Case, Device, Json, Out, Preset, Quiet, Seed, Set, Threads, emit_json,
                       load_config, setup_compute)
@@ -39,30 +41,43 @@ def evaluate(
     mean outcomes, and write every episode to eval.h5 in the run folder."""
     if (run is None) == (baseline is None):
         raise ConfigError("give either a RUN folder or --baseline NAME")
+    # --episodes and --seed are checked (and recorded) as eval.episodes and eval.seed
+    sets = [*(overrides or ()), *([f"eval.episodes={episodes}"] if episodes else []),
+            f"eval.seed={seed}"]
+    if out is not None:
+        out = check_path(out, "--out")
     dev = setup_compute(device, threads)
     if run is not None:
         if case is not None or preset is not None:
             raise ConfigError("a RUN is evaluated in its own scene: --case and --preset do "
                               "not apply (use --set to change a field)")
-        cfg, policy = best_team_policy(run, dev, overrides or ())
-        name, folder = run.name, out or run
+        run = check_path(run, "RUN")
+        if out is not None and out.resolve() == run.resolve():
+            out = None  # the run's own folder, as without --out
         if out is not None:
-            prepare_run_folder(out, cfg, kind="evaluate-run")
+            check_claim(out, "evaluate-run")  # before the (slow) loading of the run
+        cfg, policy = best_team_policy(run, dev, sets)
+        name, folder, kind = run.name, out, "evaluate-run"
 
         def make_policy(env):
             return policy
     else:
         if baseline not in SCRIPTED:
-            raise ConfigError(f"unknown baseline '{baseline}' (known: {', '.join(SCRIPTED)})")
-        cfg = load_config(preset, case, overrides)
-        name = baseline
+            raise ConfigError(f"unknown baseline '{echo(baseline)}' (known: {', '.join(SCRIPTED)})")
+        cfg = load_config(preset, case, sets)
+        name, kind = baseline, "evaluate-baseline"
         folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}"
-        prepare_run_folder(folder, cfg, kind="evaluate-baseline")
+        scripted = scripted_policy(baseline, cfg.scene)  # built once, played once
 
         def make_policy(env):
-            return make_scripted(baseline, cfg.scene)
-    n = episodes or cfg.eval.episodes
-    report = evaluate_into(folder, cfg, make_policy, name, n, seed, dev, quiet)
+            return scripted
+    n = cfg.eval.episodes
+    if folder is None:  # into the training run itself: eval.h5 only, its records stay
+        report = evaluate_into(run, cfg, make_policy, name, n, seed, dev, quiet)
+    else:
+        with claim_folder(folder, kind) as folder:
+            report = evaluate_into(folder, cfg, make_policy, name, n, seed, dev, quiet)
+            write_records(folder, cfg, kind)
     if as_json:
         emit_json(report)
     else:

@@ -9,7 +9,8 @@ from typing import Annotated, Optional
 import typer
 
 from ..config import ConfigError
-from ..policies.scripted import SCRIPTED
+from ..errors import echo
+from ..names import SCRIPTED
 from ..progress import stderr
 from .options import (Case, Device, Json, Preset, Seed, Set, emit_json, load_config,
                       setup_compute)
@@ -29,10 +30,13 @@ def plot(
     """Learning curves like the paper's Figs. 4-7: (a) team reward R_T, (b) best team
     fitness F_T, (c) test success rate; one curve per group of runs (mean over seeds with a
     ±std band). Default --out: curves.png in the one folder given, else ./curves.png."""
-    from ..figures import find_runs, group_runs, plot_curves
+    from ..figures import figure_target, find_runs, group_runs, plot_curves
 
+    if out is not None:
+        figure_target(out)
     runs = find_runs(paths)
-    target = out or (paths[0] / "curves.png" if len(paths) == 1 else Path("curves.png"))
+    target = figure_target(out or (paths[0] / "curves.png" if len(paths) == 1
+                                   else Path("curves.png")))
     groups = {label: len(r) for label, r in group_runs(runs, by).items()}
     path = plot_curves(runs, target, by, x, window)
     if as_json:
@@ -62,10 +66,11 @@ def replay(
     figure (the runs must share one scene; baselines then play in it). Default --out:
     RUN/replay-ep<K>.png for one run, else runs/replay-<baseline or case>-ep<K>.png."""
     from .. import rng
-    from ..figures import animate_episode, episode_trace, plot_episode, plot_episodes
-    from ..policies.scripted import make_scripted
+    from ..evaluation import scripted_policy
+    from ..figures import (animate_episode, episode_trace, figure_target, plot_episode,
+                           plot_episodes)
     from ..runs.folder import runs_dir
-    from ..runs.training import best_team_policy
+    from ..runs.training import best_team_policy, check_run_folder
     from ..scene import MRPE
     from ..scene.rollout import play
 
@@ -75,7 +80,7 @@ def replay(
         raise ConfigError("give a RUN folder or --baseline NAME")
     for name in names:
         if name not in SCRIPTED:
-            raise ConfigError(f"unknown baseline '{name}' (known: {', '.join(SCRIPTED)})")
+            raise ConfigError(f"unknown baseline '{echo(name)}' (known: {', '.join(SCRIPTED)})")
     if gif and len(runs) + len(names) > 1:
         raise ConfigError("--gif animates one team: give one RUN or one --baseline")
     if not 0 <= episode < 1 << 32:
@@ -83,20 +88,24 @@ def replay(
     if runs and (case is not None or preset is not None):
         raise ConfigError("a RUN is replayed in its own scene: --case and --preset do "
                           "not apply (use --set to change a field)")
+    runs = [check_run_folder(run) for run in runs]
+    if out is not None:
+        figure_target(out)
+        if gif and out.with_suffix(".gif").is_dir():
+            raise ConfigError(f"{echo(out.with_suffix('.gif'))} is a folder")
+    sets = [*(overrides or ()), f"eval.seed={seed}"]  # --seed checked as eval.seed
     dev = setup_compute(device, threads or 1)
     teams = []  # (name, policy)
     cfg = None
     for run in runs:
-        if not run.is_dir():
-            raise ConfigError(f"{run} does not exist")
-        run_cfg, policy = best_team_policy(run, dev, overrides or ())
+        run_cfg, policy = best_team_policy(run, dev, sets)
         if cfg is not None and run_cfg.scene != cfg.scene:
             raise ConfigError(f"{run} has another scene than {runs[0]}: runs replayed "
                               f"together must share one scene")
         cfg = cfg or run_cfg
         teams.append((run.name, policy))
-    cfg = cfg or load_config(preset, case, overrides)
-    teams += [(name, make_scripted(name, cfg.scene)) for name in names]
+    cfg = cfg or load_config(preset, case, sets)
+    teams += [(name, scripted_policy(name, cfg.scene)) for name in names]
     suffix = f"-ep{episode}" + (f"-s{seed}" if seed else "")
     if out is not None:
         target = out
@@ -106,6 +115,7 @@ def replay(
         target = runs_dir() / f"replay-{names[0]}-{cfg.scene.case}{suffix}.png"
     else:
         target = runs_dir() / f"replay-{cfg.scene.case}{suffix}.png"
+    target = figure_target(target)
     env = MRPE(cfg.scene, dev)
     seeds = rng.eval_seeds(seed, episode, 1, dev)
     traces = [episode_trace(play(env, policy, seeds, cfg.reward, record=True))

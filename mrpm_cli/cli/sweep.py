@@ -8,13 +8,14 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..config import METHODS, ConfigError, load_config
+from ..config import ConfigError, load_config
+from ..errors import echo
 from ..experiments.executors import EXECUTORS
 from ..experiments.jobs import Job
 from ..experiments.sweep import run_sweep
-from ..policies.scripted import SCRIPTED
+from ..names import METHODS, SCRIPTED, VARIANTS
+from ..paths import check_path
 from ..progress import stderr
-from ..rewards import VARIANTS
 from ..runs.folder import runs_dir
 from .options import Device, Json, Preset, Quiet, Set, emit_json
 
@@ -35,7 +36,7 @@ def _split(text: str, known: tuple[str, ...], what: str) -> list[str]:
     items = [s.strip() for s in text.split(",") if s.strip()]
     unknown = [s for s in items if s not in known]
     if not items or unknown:
-        raise ConfigError(f"unknown {what} {', '.join(repr(u) for u in unknown) or '(none given)'}"
+        raise ConfigError(f"unknown {what} {echo(', '.join(repr(u) for u in unknown)) or '(none given)'}"
                           f" (known: {', '.join(known)})")
     return list(dict.fromkeys(items))
 
@@ -44,19 +45,22 @@ def _sweep(kind: str, cases, labels: list[str], make_jobs, seeds: int, first_see
            preset, overrides, episodes, eval_seed, jobs, executor, address, out, device,
            as_json, quiet, by: str, shard: str | None, threads: int | None) -> None:
     if executor not in EXECUTORS:
-        raise ConfigError(f"unknown executor {executor!r} (known: {', '.join(EXECUTORS)})")
+        raise ConfigError(f"unknown executor {echo(repr(executor))} (known: {', '.join(EXECUTORS)})")
     if address is not None and executor != "ray":
         raise ConfigError("--address applies to --executor ray only")
     overrides = tuple(overrides or ())
     cases = list(dict.fromkeys(cases or [load_config(preset, None, list(overrides)).scene.case]))
     all_jobs: list[Job] = []
     for case in cases:
-        cfg = load_config(preset, case, list(overrides))
-        n = episodes or cfg.eval.episodes
+        # --episodes and --eval-seed are checked as eval.episodes and eval.seed
+        cfg = load_config(preset, case, [*overrides, f"eval.seed={eval_seed}",
+                                         *([f"eval.episodes={episodes}"] if episodes else [])])
+        n = cfg.eval.episodes
         all_jobs += make_jobs(case, cfg, n)
     part = _parse_shard(shard)
     preset_name = Path(preset).stem if preset else "default"
-    sweep_dir = out or runs_dir() / f"{kind}-{'-'.join(cases)}-{preset_name}"
+    sweep_dir = check_path(out, "--out") if out is not None else (
+        runs_dir() / f"{kind}-{'-'.join(cases)}-{preset_name}")
     spec = {"command": kind, "cases": cases, "rows": labels, "seeds": seeds,
             "first_seed": first_seed, "preset": preset, "overrides": list(overrides),
             "episodes": episodes, "eval_seed": eval_seed, "executor": executor}
@@ -83,14 +87,14 @@ def _parse_shard(shard: str | None) -> tuple[int, int] | None:
     except ValueError:
         i, n = -1, 0
     if not 0 <= i < n:
-        raise ConfigError(f"--shard must be I/N with 0 <= I < N, not {shard!r}")
+        raise ConfigError(f"--shard must be I/N with 0 <= I < N, not {echo(repr(shard))}")
     return i, n
 
 
 def compare(
     cases: Cases = None,
     methods: Annotated[str, typer.Option("--methods", help=f"Comma-separated learners ({', '.join(METHODS)}) and scripted defenders ({', '.join(SCRIPTED)}).")] = "de,maddpg,mrpm-we,mrpm,assign,greedy",
-    reward: Annotated[Optional[str], typer.Option("--reward", help=f"Reward variant for every learner ({', '.join(VARIANTS)}); default: the preset's.")] = None,
+    reward: Annotated[Optional[str], typer.Option("--reward", help=f"One reward variant for every learner ({', '.join(VARIANTS)}); default: the preset's. Several variants are `mrpm ablate --rewards`.")] = None,
     seeds: Seeds = 3,
     first_seed: FirstSeed = 0,
     preset: Preset = None,
@@ -111,8 +115,11 @@ def compare(
     evaluate every run and scripted defender on held-out episodes, and write table.md,
     table.csv and curves-<case>.png to the sweep folder."""
     names = _split(methods, METHODS + tuple(SCRIPTED), "method")
-    if reward is not None:
-        _split(reward, VARIANTS, "reward variant")
+    if reward is not None and reward.strip() not in VARIANTS:
+        several = " (--reward takes one; mrpm ablate --rewards takes several)" if "," in reward else ""
+        raise ConfigError(f"unknown reward variant {echo(repr(reward))} "
+                          f"(known: {', '.join(VARIANTS)}){several}")
+    reward = reward.strip() if reward is not None else None
 
     def make_jobs(case, cfg, n):
         variant = reward or cfg.reward.variant
@@ -154,7 +161,10 @@ def ablate(
     and K seeds, evaluate every run on held-out episodes, and write table.md, table.csv and
     curves-<case>.png to the sweep folder."""
     variants = _split(rewards, VARIANTS, "reward variant")
-    _split(method, METHODS, "method")
+    if method.strip() not in METHODS:
+        raise ConfigError(f"unknown method {echo(repr(method))} (known: {', '.join(METHODS)}; "
+                          f"--method takes one)")
+    method = method.strip()
 
     def make_jobs(case, cfg, n):
         return [Job(case, method, v, s, n, eval_seed, preset, tuple(overrides or ()))

@@ -10,9 +10,12 @@ from typing import Annotated, Optional
 import typer
 import yaml
 
-from ..config import ConfigError, to_yaml
+from ..config import ConfigError
+from ..errors import echo
+from ..evaluation import scripted_policy
 from ..runs.folder import runs_dir
-from ..runs.training import default_run_name, load_run_config, start_run, train as train_run
+from ..runs.training import (default_run_name, load_run_config, new_run, trained_generations,
+                             train as train_run)
 from .options import (Case, Device, Json, Out, Preset, Quiet, Set, emit_json,
                       load_config, setup_compute)
 
@@ -37,14 +40,14 @@ def train(
     reward: Annotated[Optional[Variant], typer.Option("--reward", help="Reward variant: full (MRPM), u, ur, uc (MRPM-II). Default: the preset's reward.variant.")] = None,
     preset: Preset = None,
     overrides: Set = None,
-    generations: Annotated[Optional[int], typer.Option("--generations", "-g", min=1, help="Generations to train to (default: the preset's train.generations). With --resume, extends the run.")] = None,
+    generations: Annotated[Optional[int], typer.Option("--generations", "-g", min=1, help="Generations to train to (default: the preset's train.generations). With --resume: the run's new target, at least the generations it has trained.")] = None,
     seed: Annotated[Optional[int], typer.Option("--seed", min=0, help="Training seed (default: the preset's train.seed).")] = None,
     out: Out = None,
     device: Device = "cpu",
     threads: Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default 1: training tensors are small, and two threads slow down badly when anything else runs).")] = None,
     resume: Annotated[Optional[Path], typer.Option("--resume", metavar="DIR", help="Continue the run in DIR from its newest checkpoint.")] = None,
     as_json: Json = False,
-    quiet: Quiet = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no progress lines; only the summary.")] = False,
 ) -> None:
     """Train a defender team and write config.yaml, metrics.h5 (one row per generation),
     checkpoints/ and best_team.pt to a run folder (default runs/<case>-<method>-<reward>-s<seed>).
@@ -57,8 +60,14 @@ def train(
         run_dir = resume
         cfg = load_run_config(run_dir)
         if generations is not None and generations != cfg.train.generations:
+            done = trained_generations(run_dir)
+            if generations < done:
+                raise ConfigError(f"{echo(run_dir)} has trained {done} generations: "
+                                  f"--generations {generations} would shorten it (a resume "
+                                  f"only continues a run; give {done} or more)")
+            # the new target; config.yaml says so once the checkpoint has loaded
             cfg = replace(cfg, train=replace(cfg.train, generations=generations)).validate()
-            (run_dir / "config.yaml").write_text(to_yaml(cfg))
+        summary = train_run(cfg, run_dir, dev, resume=True, quiet=quiet)
     else:
         sets = list(overrides or [])
         if method is not None:
@@ -71,8 +80,12 @@ def train(
             sets.append(f"train.seed={seed}")
         cfg = load_config(preset, case, sets)
         run_dir = out or runs_dir() / default_run_name(cfg)
-        start_run(cfg, run_dir)
-    summary = train_run(cfg, run_dir, dev, resume=resume is not None, quiet=quiet)
+        if cfg.net.prior != "none":  # a prior that cannot play this scene fails here
+            scripted_policy(cfg.net.prior, cfg.scene)
+        if cfg.maddpg.demo_episodes:
+            scripted_policy(cfg.maddpg.demo_teacher, cfg.scene)
+        with new_run(cfg, run_dir):
+            summary = train_run(cfg, run_dir, dev, quiet=quiet)
     if as_json:
         emit_json(summary)
     else:

@@ -32,7 +32,9 @@ def validate_intruders(
     """Fig. 3: against defenders that stand still (static) or drift toward the nearest
     intruder with a_max = v_max = 1 (drift), how often do all intruders reach the region,
     with the proposed strategy (Eq. 2) and with random accelerations?"""
-    cfg = load_config(preset, case, overrides)
+    # --episodes and --seed are checked as eval.episodes and eval.seed
+    cfg = load_config(preset, case, [*(overrides or ()), f"eval.episodes={episodes}",
+                                     f"eval.seed={seed}"])
     dev = setup_compute(device, threads)
     rows = [validate_pair(cfg, d, i, episodes, seed, dev, quiet)
             for d in DEFENDERS for i in INTRUDERS]

@@ -14,9 +14,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ..config import Config, ConfigError, load_config
-from ..evaluation import evaluate_into
-from ..policies.scripted import SCRIPTED, make_scripted
-from ..runs.folder import json_text, write_text_atomic
+from ..evaluation import evaluate_into, scripted_policy
+from ..names import SCRIPTED
+from ..runs.folder import claim_folder, json_text, write_records, write_text_atomic
 
 RESULT = "result.json"
 
@@ -89,8 +89,7 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) ->
     """Run one job to its end (reusing whatever of it is already on disk) and return its
     result, also written to ``result.json`` in the job's folder."""
     from ..device import resolve_device, set_threads
-    from ..runs.folder import prepare_run_folder
-    from ..runs.training import best_team_policy, start_run, train
+    from ..runs.training import best_team_policy, new_run, train
 
     done = finished_result(sweep_dir, job)
     if done is not None:
@@ -102,22 +101,23 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) ->
     t0 = time.perf_counter()
     result: dict = {"job": job.to_dict(), "name": job.name, "run": str(folder)}
     if job.scripted:
-        prepare_run_folder(folder, cfg, kind="evaluate-baseline")
-        make_policy = lambda env: make_scripted(job.method, cfg.scene)  # noqa: E731
+        policy = scripted_policy(job.method, cfg.scene)
+        with claim_folder(folder, "evaluate-baseline", what="job") as folder:
+            result["eval"] = evaluate_into(folder, cfg, lambda env: policy, job.name,
+                                           job.episodes, job.eval_seed, dev, quiet=True)
+            write_records(folder, cfg, kind="evaluate-baseline")
     else:
         if (folder / "config.yaml").is_file():
             if not _holds_config(folder, cfg):
                 raise ConfigError(f"{folder} holds a run with other settings; remove it or "
                                   f"choose another --out")
-            resume = True
+            result["train"] = train(cfg, folder, dev, resume=True, quiet=True)
         else:
-            start_run(cfg, folder)
-            resume = False
-        result["train"] = train(cfg, folder, dev, resume=resume, quiet=True)
+            with new_run(cfg, folder):
+                result["train"] = train(cfg, folder, dev, quiet=True)
         _, policy = best_team_policy(folder, dev)
-        make_policy = lambda env: policy  # noqa: E731
-    result["eval"] = evaluate_into(folder, cfg, make_policy, job.name, job.episodes,
-                                   job.eval_seed, dev, quiet=True)
+        result["eval"] = evaluate_into(folder, cfg, lambda env: policy, job.name,
+                                       job.episodes, job.eval_seed, dev, quiet=True)
     result["seconds"] = round(time.perf_counter() - t0, 3)
     write_text_atomic(folder / RESULT, json_text(result, indent=1))
     return result

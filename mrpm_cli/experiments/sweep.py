@@ -13,8 +13,9 @@ from pathlib import Path
 import yaml
 
 from ..config import ConfigError
+from ..errors import echo
 from ..progress import progress_bar, stderr
-from ..runs.folder import json_text, write_text_atomic
+from ..runs.folder import SWEEP, claim_folder, json_text, write_text_atomic
 from .executors import run_jobs
 from .jobs import Job, job_folder
 from .tables import csv_text, markdown, row_label, table_rows
@@ -28,8 +29,35 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
     Returns the summary that ``--json`` prints; ``summary["failed"]`` lists failed jobs."""
     for job in jobs:
         job.config()  # bad input stops the sweep before any work
-    check_sweep_folder(sweep_dir)
-    write_text_atomic(sweep_dir / "sweep.yaml", yaml.safe_dump(spec, sort_keys=False))
+    # a sweep interrupted once it holds a job's folder stays, to be run again
+    with claim_folder(sweep_dir, "sweep", keep=lambda: _holds_jobs(sweep_dir)):
+        check_sweep_command(sweep_dir, spec["command"])
+        write_text_atomic(sweep_dir / SWEEP, yaml.safe_dump(spec, sort_keys=False))
+        return _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet,
+                    tables, threads)
+
+
+def _holds_jobs(sweep_dir: Path) -> bool:
+    runs = sweep_dir / "runs"
+    return runs.is_dir() and any(runs.iterdir())
+
+
+def check_sweep_command(sweep_dir: Path, command: str) -> None:
+    """ConfigError if ``sweep_dir`` is the sweep of another command (compare, ablate)."""
+    try:
+        stored = yaml.safe_load((sweep_dir / SWEEP).read_text())
+    except FileNotFoundError:
+        return
+    except Exception:
+        raise ConfigError(f"{echo(sweep_dir / SWEEP)} is not readable YAML") from None
+    other = stored.get("command") if isinstance(stored, dict) else None
+    if other != command:
+        raise ConfigError(f"{echo(sweep_dir)} is {'a sweep of ' + repr(other) if other else 'another sweep'}, "
+                          f"not of {command!r}: choose another --out")
+
+
+def _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet, tables,
+         threads) -> dict:
     results, failed = [], []
     with progress_bar(f"sweep {sweep_dir.name}", len(jobs), quiet) as bar:
         for job, result in run_jobs(jobs, sweep_dir, executor, workers, device, address,
@@ -39,7 +67,7 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
                 stderr.print(f"job {job.name} failed: {result['error']}", highlight=False)
             else:
                 results.append(result)
-                if quiet or not stderr.is_terminal:
+                if not quiet and not stderr.is_terminal:
                     stderr.print(f"job {job.name}: SR {result['eval']['success_rate']:.2%} "
                                  f"({result['seconds']:.0f} s)", highlight=False)
             bar.advance(1, f"{len(results)} done, {len(failed)} failed")
@@ -58,19 +86,6 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
                       json_text({"spec": spec, "results": results, "failed": failed}, indent=1))
     return {**summary, "table_md": str(sweep_dir / "table.md"),
             "table_csv": str(sweep_dir / "table.csv"), "figures": figures}
-
-
-def check_sweep_folder(sweep_dir: Path) -> None:
-    """Create the sweep folder, or accept an existing one only if it is a sweep's."""
-    if sweep_dir.exists() and not sweep_dir.is_dir():
-        raise ConfigError(f"{sweep_dir} is a file, not a sweep folder")
-    if sweep_dir.is_dir() and any(sweep_dir.iterdir()) and not (sweep_dir / "sweep.yaml").is_file():
-        raise ConfigError(f"{sweep_dir} is not empty and is not a sweep folder (no sweep.yaml); "
-                          f"choose another --out")
-    try:
-        sweep_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create sweep folder {sweep_dir}: {exc.strerror}") from None
 
 
 def learning_curves(jobs: list[Job], sweep_dir: Path, by: str) -> list[str]:

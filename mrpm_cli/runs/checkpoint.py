@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import pickle
 import re
 import zipfile
@@ -11,6 +10,7 @@ from pathlib import Path
 import torch
 
 from ..config import ConfigError
+from ..paths import atomic_write
 
 _NAME = re.compile(r"^gen-(\d{9})\.pt$")
 
@@ -25,12 +25,9 @@ def checkpoint_dir(run_dir: Path) -> Path:
 
 def save_checkpoint(run_dir: Path, generation: int, state: dict, keep: int) -> Path:
     """Write ``state`` as checkpoints/gen-<generation>.pt atomically; prune to ``keep``."""
-    folder = checkpoint_dir(run_dir)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"gen-{generation:09d}.pt"
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    path = checkpoint_dir(run_dir) / f"gen-{generation:09d}.pt"
+    with atomic_write(path) as tmp:
+        torch.save(state, tmp)
     for old in list_checkpoints(run_dir)[:-keep]:
         old.unlink(missing_ok=True)
     return path
@@ -42,6 +39,11 @@ def list_checkpoints(run_dir: Path) -> list[Path]:
     if not folder.is_dir():
         return []
     return sorted(p for p in folder.iterdir() if _NAME.match(p.name))
+
+
+def checkpoint_generation(path: Path) -> int:
+    """The generation a checkpoint file (gen-<generation>.pt) was written at."""
+    return int(_NAME.match(path.name).group(1))
 
 
 def load_checkpoint(path: Path, device: torch.device) -> dict:

@@ -1,4 +1,12 @@
-"""Creating and recognising run folders."""
+"""Creating and recognising run folders: the one place that claims a folder.
+
+Every command that writes into a folder claims it first with ``claim_folder``, which says
+what the folder holds (``folder_kind``: a training run, an evaluation, a sweep, nothing, or
+something else) and refuses a folder of another kind, or one that is not mrpm's, before
+anything is written. A command that then fails (bad input found late, an error, Ctrl-C)
+takes back what it added, unless the folder already holds something worth keeping (a
+training run's checkpoint), so the disk is left as it was found.
+"""
 
 from __future__ import annotations
 
@@ -8,19 +16,114 @@ import os
 import shlex
 import subprocess
 import sys
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Callable, Iterator
 
 import yaml
 
 from ..config import Config, ConfigError, to_yaml
+from ..errors import echo
+from ..paths import check_path, make_folders, remove, remove_folders, write_text_atomic
+
+__all__ = ["claim_folder", "folder_kind", "json_text", "runs_dir", "write_records",
+           "write_text_atomic"]
 
 RUNS_ENV = "MRPM_RUNS_DIR"
+META = "meta.yaml"
+SWEEP = "sweep.yaml"
+# What each kind of folder is called in messages; the kinds of one class may replace each
+# other's files (an evaluation of a run or of a baseline), no other kind may.
+KINDS = {"train": "a training run", "evaluate-baseline": "an evaluation",
+         "evaluate-run": "an evaluation", "sweep": "a sweep"}
+_NOUN = {"train": "a run", "evaluate-baseline": "an evaluation", "evaluate-run": "an evaluation",
+         "sweep": "a sweep"}
 
 
 def runs_dir() -> Path:
     """The default parent of run folders: $MRPM_RUNS_DIR, else ./runs."""
-    return Path(os.environ.get(RUNS_ENV, "runs"))
+    return check_path(os.environ.get(RUNS_ENV) or "runs", f"${RUNS_ENV}")
+
+
+def folder_kind(path: Path) -> str | None:
+    """What ``path`` holds: None (nothing there), "file", "empty", a run folder's kind from
+    its meta.yaml ("train", "evaluate-baseline", "evaluate-run"), "sweep", or "foreign"
+    (a folder with other files in it). Folders written before meta.yaml recorded the kind
+    are recognised by their files."""
+    path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        return None
+    if not path.is_dir():
+        return "file"
+    try:
+        names = set(os.listdir(path))
+    except OSError as exc:
+        raise ConfigError(f"cannot read the folder {echo(path)}: {exc.strerror}") from None
+    if not names:
+        return "empty"
+    if SWEEP in names:
+        return "sweep"
+    if META in names:
+        try:
+            kind = yaml.safe_load((path / META).read_text()).get("kind")
+        except Exception:  # unreadable: not a folder of ours
+            kind = None
+        if kind in KINDS:
+            return kind
+    if names & {"metrics.h5", "checkpoints", "best_team.pt"}:
+        return "train"
+    if "eval.h5" in names and "config.yaml" in names:
+        return "evaluate-baseline"
+    return "foreign"
+
+
+def check_claim(path: Path, kind: str, what: str = "--out") -> str | None:
+    """ConfigError unless a command writing ``kind`` may write into ``path``; returns what
+    the folder holds now (see ``folder_kind``)."""
+    path = check_path(path, f"{what} folder")
+    found = folder_kind(path)
+    if found == "file":
+        raise ConfigError(f"{echo(path)} is a file, not a folder: choose another {what}")
+    if found == "foreign":
+        marker = "no sweep.yaml" if kind == "sweep" else "no meta.yaml"
+        raise ConfigError(f"{echo(path)} holds other files and is not {_NOUN[kind]} folder "
+                          f"({marker}): choose another {what}")
+    if found in KINDS and KINDS[found] != KINDS[kind]:
+        raise ConfigError(f"{echo(path)} holds {KINDS[found]}, and this command writes "
+                          f"{KINDS[kind]}: choose another {what}")
+    return found
+
+
+@contextmanager
+def claim_folder(path: Path, kind: str, keep: Callable[[], bool] | None = None,
+                 what: str = "--out") -> Iterator[Path]:
+    """``with claim_folder(p, "train"):`` write into ``p``. Refuses (ConfigError, before
+    anything is written) a file, a foreign folder, or a folder of another kind. If the
+    block fails, whatever it added to ``p`` (``p`` itself, and parent folders, when they
+    were made here) is removed again, unless ``keep()`` says it holds something to keep."""
+    path = check_path(path, f"{what} folder")
+    check_claim(path, kind, what)
+    before = set(os.listdir(path)) if path.is_dir() else None
+    made = make_folders(path, f"{what} folder")
+    try:
+        yield path
+    except BaseException:
+        if not (keep is not None and _safe(keep)):
+            if before is None:
+                remove(path)
+                remove_folders(made[:-1])
+            else:
+                for name in set(os.listdir(path)) - before:
+                    remove(path / name)
+        raise
+
+
+def _safe(keep: Callable[[], bool]) -> bool:
+    try:
+        return bool(keep())
+    except Exception:
+        return True  # when in doubt, keep
 
 
 def package_version() -> str:
@@ -61,21 +164,12 @@ def _finite(obj):
     return obj
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def prepare_run_folder(path: Path, cfg: Config, kind: str) -> Path:
-    """Create ``path`` with config.yaml, command.txt and meta.yaml (version, git SHA)."""
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create run folder {path}: {exc.strerror}") from None
+def write_records(path: Path, cfg: Config, kind: str) -> Path:
+    """Write a claimed folder's records: config.yaml, command.txt and meta.yaml (kind,
+    version, git SHA)."""
     write_text_atomic(path / "config.yaml", to_yaml(cfg))
     write_text_atomic(path / "command.txt", shlex.join(["mrpm", *sys.argv[1:]]) + "\n")
     meta = {"kind": kind, "mrpm_version": package_version(), "git_sha": git_sha(),
             "created": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-    write_text_atomic(path / "meta.yaml", yaml.safe_dump(meta, sort_keys=False))
+    write_text_atomic(path / META, yaml.safe_dump(meta, sort_keys=False))
     return path

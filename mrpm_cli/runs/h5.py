@@ -4,12 +4,13 @@ so a killed process never leaves a half-written file."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any, Mapping
 
 import h5py
 import numpy as np
+
+from ..paths import atomic_write
 
 
 def _chunk_rows(value: np.ndarray) -> int:
@@ -25,8 +26,7 @@ def write_atomic_table(path: str | Path, columns: Mapping[str, np.ndarray],
     lengths = {len(np.asarray(v)) for v in columns.values()}
     if len(lengths) > 1:
         raise ValueError(f"columns have different lengths: {sorted(lengths)}")
-    tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
+    with atomic_write(path) as tmp, h5py.File(tmp, "w") as f:
         for key, value in (attrs or {}).items():
             f.attrs[key] = value
         for name, value in columns.items():
@@ -34,7 +34,6 @@ def write_atomic_table(path: str | Path, columns: Mapping[str, np.ndarray],
             chunked = {"chunks": (_chunk_rows(value), *value.shape[1:]), "compression": "gzip",
                        "compression_opts": 1} if len(value) else {}
             f.create_dataset(name, data=value, maxshape=(None, *value.shape[1:]), **chunked)
-    os.replace(tmp, path)
     return path
 
 

@@ -10,20 +10,24 @@ generations after its checkpoint, so no generation is ever recorded twice.
 from __future__ import annotations
 
 import math
-import os
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import torch
 import yaml
 
-from ..config import Config, ConfigError, apply_override, from_dict
+from ..config import Config, ConfigError, apply_override, from_dict, to_yaml
+from ..errors import echo
+from ..paths import atomic_write, check_path
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
 from ..policies.prior import make_prior, with_prior
 from ..progress import bars_enabled, progress_bar, stderr
-from .checkpoint import CheckpointError, list_checkpoints, load_checkpoint, save_checkpoint
-from .folder import prepare_run_folder
+from .checkpoint import (CheckpointError, checkpoint_generation, list_checkpoints,
+                         load_checkpoint, save_checkpoint)
+from .folder import claim_folder, folder_kind, write_records, write_text_atomic
 from .h5 import read_table, write_atomic_table
 
 METRICS = "metrics.h5"
@@ -34,19 +38,40 @@ def default_run_name(cfg: Config) -> str:
     return f"{cfg.scene.case}-{cfg.train.method}-{cfg.reward.variant}-s{cfg.train.seed}"
 
 
+def check_run_folder(run_dir: Path, what: str = "RUN") -> Path:
+    """``run_dir`` if it is a training run's folder, else ConfigError (one line)."""
+    run_dir = check_path(run_dir, what)
+    kind = folder_kind(run_dir)
+    if kind is None:
+        raise ConfigError(f"{echo(run_dir)} is not a run folder: it does not exist")
+    if kind == "file":
+        raise ConfigError(f"{echo(run_dir)} is not a run folder: it is a file")
+    if kind != "train" or not (run_dir / "config.yaml").is_file():
+        held = {"evaluate-baseline": " (it holds an evaluation)",
+                "evaluate-run": " (it holds an evaluation)",
+                "sweep": " (it is a sweep: give one of the folders in its runs/)"}.get(kind, "")
+        raise ConfigError(f"{echo(run_dir)} is not a run folder{held}")
+    return run_dir
+
+
 def load_run_config(run_dir: Path) -> Config:
-    """The resolved config of an existing run folder."""
+    """The resolved config of an existing training run folder."""
+    run_dir = check_run_folder(run_dir)
     path = run_dir / "config.yaml"
-    if not path.is_file():
-        raise ConfigError(f"{run_dir} is not a run folder (no config.yaml)")
     try:
         data = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, OSError, UnicodeDecodeError):
-        raise ConfigError(f"{path} is not readable YAML") from None
+    except (yaml.YAMLError, OSError, ValueError, RecursionError):
+        raise ConfigError(f"{echo(path)} is not readable YAML") from None
     try:
         return from_dict(data).validate()
     except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        raise ConfigError(f"{echo(path)}: {exc}") from None
+
+
+def trained_generations(run_dir: Path) -> int:
+    """Generations a run has trained, by its newest checkpoint (0 without one)."""
+    checkpoints = list_checkpoints(run_dir)
+    return checkpoint_generation(checkpoints[-1]) if checkpoints else 0
 
 
 class MetricsLog:
@@ -85,19 +110,24 @@ class MetricsLog:
 
 
 def _write_best(run_dir: Path, trainer: Trainer) -> None:
-    tmp = run_dir / (BEST + ".tmp")
-    torch.save({"team": trainer.best_team().cpu(), "generation": trainer.generation,
-                "test_fitness": trainer.best_test_fitness,
-                "test_success_rate": trainer.best_test_success}, tmp)
-    os.replace(tmp, run_dir / BEST)
+    with atomic_write(run_dir / BEST) as tmp:
+        torch.save({"team": trainer.best_team().cpu(), "generation": trainer.generation,
+                    "test_fitness": trainer.best_test_fitness,
+                    "test_success_rate": trainer.best_test_success}, tmp)
 
 
-def start_run(cfg: Config, run_dir: Path) -> None:
-    """Refuse to overwrite a run; create the folder and its records."""
-    if (run_dir / METRICS).exists() or list_checkpoints(run_dir):
-        raise ConfigError(f"run folder {run_dir} already holds a run: resume it with "
-                          f"--resume {run_dir}, or choose another --out")
-    prepare_run_folder(run_dir, cfg, kind="train")
+@contextmanager
+def new_run(cfg: Config, run_dir: Path) -> Iterator[Path]:
+    """``with new_run(cfg, d): train(cfg, d, ...)``: claim ``d`` for a new training run
+    (refusing a folder that holds a run, or anything else that is not an empty or missing
+    folder), write its records, and, if the block fails before the first checkpoint, remove
+    what it wrote (a run with a checkpoint stays, to be resumed)."""
+    if (Path(run_dir) / METRICS).exists() or list_checkpoints(Path(run_dir)):
+        raise ConfigError(f"run folder {echo(run_dir)} already holds a run: resume it with "
+                          f"--resume {echo(run_dir)}, or choose another --out")
+    with claim_folder(run_dir, "train", keep=lambda: bool(list_checkpoints(run_dir))) as d:
+        write_records(d, cfg, kind="train")
+        yield d
 
 
 def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False,
@@ -119,6 +149,12 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
                 raise CheckpointError(f"checkpoint {checkpoints[-1]} does not match this "
                                       f"run's config ({type(exc).__name__})") from None
         log.load(trainer.generation)
+        if trainer.generation > cfg.train.generations:
+            raise ConfigError(f"{echo(run_dir)} has trained {trainer.generation} generations, "
+                              f"more than --generations {cfg.train.generations}: a resume "
+                              f"continues a run, it cannot shorten it")
+        if to_yaml(cfg) != (run_dir / "config.yaml").read_text():
+            write_text_atomic(run_dir / "config.yaml", to_yaml(cfg))  # a new target only
 
     t = cfg.train
     show_bar = bars_enabled(quiet)
@@ -146,7 +182,7 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
             bar.advance(1, info)
             if g % t.test_every == 0:
                 log.write()
-                if not show_bar:
+                if not show_bar and not quiet:
                     stderr.print(f"generation {g}/{t.generations}  env steps "
                                  f"{trainer.env_steps}  best F_T {row['fitness_max']:.0f}  "
                                  f"test SR {row['test_success_rate']:.2%}  "

@@ -19,6 +19,7 @@ import torch
 
 from .. import rng
 from ..config import SceneConfig
+from ..errors import ConfigError
 from .geometry import cclip_norm, cnearest, cnorm, cswept_min_distance, first_argmin
 from .intruders import proposed_accel, random_accel
 
@@ -149,8 +150,9 @@ class MRPE:
                 attempt = attempt + clash.long()
                 top = int(attempt.max())
                 if top >= _MAX_SPAWN_ATTEMPTS:
-                    raise RuntimeError("cannot place agents without overlap; the spawn rings "
-                                       "are too small for this many agents")
+                    raise ConfigError("cannot place the agents without overlap: the spawn "
+                                      "rings (scene.def_spawn, scene.int_spawn) are too small "
+                                      "for this many agents at scene.d_col")
                 while len(draws) <= top:
                     draws.append(draw(len(draws)))
                 stacked = torch.stack([d[:, k] for d in draws], dim=1)  # (B, attempts, 2)

@@ -1,0 +1,32 @@
+"""The tool's one user-error type and how a user's text is echoed in a message.
+
+``ConfigError`` is bad input (a preset, an override, a case, a path, a folder): the
+command line prints its message as one line on stderr and exits 2. This module imports
+nothing of the package, so that every other module may import it.
+"""
+
+from __future__ import annotations
+
+ECHO_LIMIT = 200  # characters of a user's value echoed in a message
+
+
+class ConfigError(ValueError):
+    """A preset, override, case, path or folder that cannot be used; the message is one
+    line for stderr."""
+
+
+def echo(value: object, limit: int = ECHO_LIMIT) -> str:
+    """``value`` as text for a message: on one line, and cut to ``limit`` characters (with
+    the full length said) so that a 100 kB argument is not printed back in full."""
+    text = str(value).replace("\r", "\\r").replace("\n", "\\n")
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
+def one_line(message: str, limit: int = 4 * ECHO_LIMIT) -> str:
+    """A whole message on one line, each over-long word cut (the last resort when a
+    message was built from a user's value without ``echo``)."""
+    words = message.replace("\r", "\\r").replace("\n", "\\n").split(" ")
+    text = " ".join(w if len(w) <= 2 * ECHO_LIMIT else echo(w) for w in words)
+    return text if len(text) <= limit else echo(text, limit)
