@@ -45,6 +45,7 @@ MAX_STEPS = 100_000
 # low 32 bits count episodes, the seed selects one of 2^30 seed spaces.
 MAX_EPISODES = 1 << 32
 MAX_SEED = 1 << 30
+MAX_BATCH = 1 << 20  # episodes played together (eval.batch_size)
 
 
 @dataclass(frozen=True)
@@ -289,7 +290,9 @@ class EvalConfig:
     def validate(self) -> None:
         _require(1 <= self.episodes <= MAX_EPISODES,
                  "eval.episodes must be in 1..2^32 (episode numbers are 32 bits, rng.py)")
-        _require(self.batch_size >= 1, "eval.batch_size must be at least 1")
+        _require(1 <= self.batch_size <= MAX_BATCH,
+                 f"eval.batch_size must be in 1..{MAX_BATCH} (the episodes of a batch are "
+                 f"played at once, every step of each held in memory)")
         _require(0 <= self.seed < MAX_SEED, "eval.seed must be in [0, 2^30)")
 
 
@@ -521,6 +524,13 @@ def build_config(preset: str | Path | None = None, case: str | None = None,
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
     return cfg.validate()
+
+
+def with_eval(cfg: Config, episodes: int | None = None, seed: int | None = None) -> Config:
+    """``cfg`` with a command's ``--episodes`` and evaluation ``--seed`` as eval.episodes
+    and eval.seed (None: keep), validated like every other value."""
+    changes = {k: v for k, v in (("episodes", episodes), ("seed", seed)) if v is not None}
+    return replace(cfg, eval=replace(cfg.eval, **changes)).validate()
 
 
 def to_yaml(cfg: Config) -> str:

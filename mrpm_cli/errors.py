@@ -15,10 +15,18 @@ class ConfigError(ValueError):
     line for stderr."""
 
 
+def _printable(text: str) -> str:
+    """Control characters (newlines, but also the separators that str.splitlines breaks
+    at, such as \\x1e or \\u2028) written as escapes, so that a message stays one line."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in text)
+
+
 def echo(value: object, limit: int = ECHO_LIMIT) -> str:
     """``value`` as text for a message: on one line, and cut to ``limit`` characters (with
     the full length said) so that a 100 kB argument is not printed back in full."""
-    text = str(value).replace("\r", "\\r").replace("\n", "\\n")
+    text = _printable(str(value))
     if len(text) <= limit:
         return text
     return f"{text[:limit]}... ({len(text)} characters)"
@@ -27,6 +35,6 @@ def echo(value: object, limit: int = ECHO_LIMIT) -> str:
 def one_line(message: str, limit: int = 4 * ECHO_LIMIT) -> str:
     """A whole message on one line, each over-long word cut (the last resort when a
     message was built from a user's value without ``echo``)."""
-    words = message.replace("\r", "\\r").replace("\n", "\\n").split(" ")
+    words = _printable(message).split(" ")
     text = " ".join(w if len(w) <= 2 * ECHO_LIMIT else echo(w) for w in words)
     return text if len(text) <= limit else echo(text, limit)

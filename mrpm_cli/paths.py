@@ -83,8 +83,11 @@ def make_folders(folder: Path, what: str = "folder") -> list[Path]:
     made = []
     try:
         for f in reversed(missing):
-            f.mkdir()
-            made.append(f)
+            try:
+                f.mkdir()
+                made.append(f)
+            except FileExistsError:  # made by another process meanwhile: not ours
+                pass
     except OSError as exc:
         remove_folders(made)
         raise ConfigError(f"cannot create the {what} {echo(folder)}: "

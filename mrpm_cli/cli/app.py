@@ -103,6 +103,8 @@ def _main(argv: list[str] | None) -> int:
             raise
         return _error("out of memory: lower eval.batch_size, maddpg.buffer_size, "
                       "de.population or the team sizes")
+    if result == 130:  # typer turns a Ctrl-C during a command into a silent Exit(130)
+        print("mrpm: aborted", file=sys.stderr)
     return result if isinstance(result, int) else 0
 
 

@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ..config import ConfigError
+from ..config import ConfigError, with_eval
 from ..errors import echo
 from ..evaluation import Summary, evaluate_into, scripted_policy
 from ..names import SCRIPTED
@@ -41,9 +41,6 @@ def evaluate(
     mean outcomes, and write every episode to eval.h5 in the run folder."""
     if (run is None) == (baseline is None):
         raise ConfigError("give either a RUN folder or --baseline NAME")
-    # --episodes and --seed are checked (and recorded) as eval.episodes and eval.seed
-    sets = [*(overrides or ()), *([f"eval.episodes={episodes}"] if episodes else []),
-            f"eval.seed={seed}"]
     if out is not None:
         out = check_path(out, "--out")
     dev = setup_compute(device, threads)
@@ -56,7 +53,7 @@ def evaluate(
             out = None  # the run's own folder, as without --out
         if out is not None:
             check_claim(out, "evaluate-run")  # before the (slow) loading of the run
-        cfg, policy = best_team_policy(run, dev, sets)
+        cfg, policy = best_team_policy(run, dev, overrides or ())
         name, folder, kind = run.name, out, "evaluate-run"
 
         def make_policy(env):
@@ -64,13 +61,15 @@ def evaluate(
     else:
         if baseline not in SCRIPTED:
             raise ConfigError(f"unknown baseline '{echo(baseline)}' (known: {', '.join(SCRIPTED)})")
-        cfg = load_config(preset, case, sets)
+        cfg = load_config(preset, case, overrides)
         name, kind = baseline, "evaluate-baseline"
         folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}"
         scripted = scripted_policy(baseline, cfg.scene)  # built once, played once
 
         def make_policy(env):
             return scripted
+    # --episodes and --seed are checked (and recorded) as eval.episodes and eval.seed
+    cfg = with_eval(cfg, episodes, seed)
     n = cfg.eval.episodes
     if folder is None:  # into the training run itself: eval.h5 only, its records stay
         report = evaluate_into(run, cfg, make_policy, name, n, seed, dev, quiet)

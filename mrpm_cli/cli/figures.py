@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..config import ConfigError
+from ..config import ConfigError, with_eval
 from ..errors import echo
 from ..names import SCRIPTED
 from ..progress import stderr
@@ -93,18 +93,18 @@ def replay(
         figure_target(out)
         if gif and out.with_suffix(".gif").is_dir():
             raise ConfigError(f"{echo(out.with_suffix('.gif'))} is a folder")
-    sets = [*(overrides or ()), f"eval.seed={seed}"]  # --seed checked as eval.seed
     dev = setup_compute(device, threads or 1)
     teams = []  # (name, policy)
     cfg = None
     for run in runs:
-        run_cfg, policy = best_team_policy(run, dev, sets)
+        run_cfg, policy = best_team_policy(run, dev, overrides or ())
         if cfg is not None and run_cfg.scene != cfg.scene:
             raise ConfigError(f"{run} has another scene than {runs[0]}: runs replayed "
                               f"together must share one scene")
         cfg = cfg or run_cfg
         teams.append((run.name, policy))
-    cfg = cfg or load_config(preset, case, sets)
+    cfg = cfg or load_config(preset, case, overrides)
+    with_eval(cfg, seed=seed)  # --seed checked as eval.seed
     teams += [(name, scripted_policy(name, cfg.scene)) for name in names]
     suffix = f"-ep{episode}" + (f"-s{seed}" if seed else "")
     if out is not None:

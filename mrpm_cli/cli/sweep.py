@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..config import ConfigError, load_config
+from ..config import ConfigError, load_config, with_eval
 from ..errors import echo
 from ..experiments.executors import EXECUTORS
 from ..experiments.jobs import Job
@@ -53,8 +53,7 @@ def _sweep(kind: str, cases, labels: list[str], make_jobs, seeds: int, first_see
     all_jobs: list[Job] = []
     for case in cases:
         # --episodes and --eval-seed are checked as eval.episodes and eval.seed
-        cfg = load_config(preset, case, [*overrides, f"eval.seed={eval_seed}",
-                                         *([f"eval.episodes={episodes}"] if episodes else [])])
+        cfg = with_eval(load_config(preset, case, list(overrides)), episodes, eval_seed)
         n = cfg.eval.episodes
         all_jobs += make_jobs(case, cfg, n)
     part = _parse_shard(shard)

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ..config import Config
+from ..config import Config, with_eval
 from ..evaluation import evaluate_policy
 from ..policies.scripted import make_scripted
 from .options import Case, Device, Json, Preset, Quiet, Seed, Set, Threads, emit_json, load_config, setup_compute
@@ -33,8 +33,7 @@ def validate_intruders(
     intruder with a_max = v_max = 1 (drift), how often do all intruders reach the region,
     with the proposed strategy (Eq. 2) and with random accelerations?"""
     # --episodes and --seed are checked as eval.episodes and eval.seed
-    cfg = load_config(preset, case, [*(overrides or ()), f"eval.episodes={episodes}",
-                                     f"eval.seed={seed}"])
+    cfg = with_eval(load_config(preset, case, overrides), episodes, seed)
     dev = setup_compute(device, threads)
     rows = [validate_pair(cfg, d, i, episodes, seed, dev, quiet)
             for d in DEFENDERS for i in INTRUDERS]

@@ -104,8 +104,8 @@ def claim_folder(path: Path, kind: str, keep: Callable[[], bool] | None = None,
     were made here) is removed again, unless ``keep()`` says it holds something to keep."""
     path = check_path(path, f"{what} folder")
     check_claim(path, kind, what)
-    before = set(os.listdir(path)) if path.is_dir() else None
     made = make_folders(path, f"{what} folder")
+    before = None if path in made else set(os.listdir(path))  # None: the folder is ours
     try:
         yield path
     except BaseException:
