@@ -21,8 +21,6 @@ from . import names
 from .errors import ConfigError, echo
 from .paths import check_path
 
-__all__ = ["Config", "ConfigError", "build_config", "load_config", "parse_case"]
-
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
 METHODS = names.METHODS
 DEFAULT_PRESET = "2v3"

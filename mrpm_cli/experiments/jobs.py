@@ -102,7 +102,7 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1) ->
     result: dict = {"job": job.to_dict(), "name": job.name, "run": str(folder)}
     if job.scripted:
         policy = scripted_policy(job.method, cfg.scene)
-        with claim_folder(folder, "evaluate-baseline", what="job") as folder:
+        with claim_folder(folder, "evaluate-baseline") as folder:
             result["eval"] = evaluate_into(folder, cfg, lambda env: policy, job.name,
                                            job.episodes, job.eval_seed, dev, quiet=True)
             write_records(folder, cfg, kind="evaluate-baseline")

@@ -52,8 +52,8 @@ def check_sweep_command(sweep_dir: Path, command: str) -> None:
         raise ConfigError(f"{echo(sweep_dir / SWEEP)} is not readable YAML") from None
     other = stored.get("command") if isinstance(stored, dict) else None
     if other != command:
-        raise ConfigError(f"{echo(sweep_dir)} is {'a sweep of ' + repr(other) if other else 'another sweep'}, "
-                          f"not of {command!r}: choose another --out")
+        raise ConfigError(f"{echo(sweep_dir)} holds a sweep of {echo(repr(other))}, not of "
+                          f"{command!r}: choose another --out")
 
 
 def _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet, tables,

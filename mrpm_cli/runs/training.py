@@ -153,8 +153,8 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
             raise ConfigError(f"{echo(run_dir)} has trained {trainer.generation} generations, "
                               f"more than --generations {cfg.train.generations}: a resume "
                               f"continues a run, it cannot shorten it")
-        if to_yaml(cfg) != (run_dir / "config.yaml").read_text():
-            write_text_atomic(run_dir / "config.yaml", to_yaml(cfg))  # a new target only
+        if cfg != load_run_config(run_dir):  # a new target (--generations) only
+            write_text_atomic(run_dir / "config.yaml", to_yaml(cfg))
 
     t = cfg.train
     show_bar = bars_enabled(quiet)
