@@ -18,7 +18,7 @@ Seed = Annotated[int, typer.Option("--seed", min=0, help="Evaluation seed; its e
 Device = Annotated[str, typer.Option("--device", metavar="DEVICE", help="cpu, cuda, cuda:N or auto.")]
 Threads = Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default: torch's choice).")]
 Json = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout instead of a table.")]
-Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no progress lines.")]
 Out = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Run folder to write (default: $MRPM_RUNS_DIR or runs/, then a name from the arguments).")]
 
 

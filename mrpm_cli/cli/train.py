@@ -14,8 +14,8 @@ from ..config import ConfigError
 from ..errors import echo
 from ..evaluation import scripted_policy
 from ..runs.folder import runs_dir
-from ..runs.training import (default_run_name, load_run_config, new_run, trained_generations,
-                             train as train_run)
+from ..runs.training import (check_run_folder, default_run_name, load_run_config, new_run,
+                             trained_generations, train as train_run)
 from .options import (Case, Device, Json, Out, Preset, Quiet, Set, emit_json,
                       load_config, setup_compute)
 
@@ -57,7 +57,7 @@ def train(
         if any(v is not None for v in (case, method, reward, preset, seed, out)) or overrides:
             raise ConfigError("--resume takes the run's own config; only --generations, "
                               "--device, --threads, --json and --quiet may be given with it")
-        run_dir = resume
+        run_dir = check_run_folder(resume, "--resume")
         cfg = load_run_config(run_dir)
         if generations is not None and generations != cfg.train.generations:
             done = trained_generations(run_dir)

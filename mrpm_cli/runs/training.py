@@ -55,9 +55,12 @@ def check_run_folder(run_dir: Path, what: str = "RUN") -> Path:
 
 
 def load_run_config(run_dir: Path) -> Config:
-    """The resolved config of an existing training run folder."""
-    run_dir = check_run_folder(run_dir)
+    """The resolved config of an existing run folder (a training run's or an
+    evaluation's; ``check_run_folder`` first where a training run is needed)."""
+    run_dir = check_path(run_dir, "run folder")
     path = run_dir / "config.yaml"
+    if not path.is_file():
+        raise ConfigError(f"{echo(run_dir)} is not a run folder (no config.yaml)")
     try:
         data = yaml.safe_load(path.read_text())
     except (yaml.YAMLError, OSError, ValueError, RecursionError):
@@ -215,7 +218,7 @@ def best_team_policy(run_dir: Path, device: torch.device, overrides=()):
 
 def load_best_team(run_dir: Path, device: torch.device) -> tuple[Config, torch.Tensor]:
     """A finished (or checkpointed) run's config and x* (D,)."""
-    cfg = load_run_config(run_dir)
+    cfg = load_run_config(check_run_folder(run_dir))
     path = run_dir / BEST
     if not path.is_file():
         raise ConfigError(f"{run_dir} has no {BEST} yet (it is written at each checkpoint)")
