@@ -10,11 +10,13 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ..config import ConfigError
-from ..evaluation import Summary, evaluate_into
-from ..policies.scripted import SCRIPTED, make_scripted
+from ..config import ConfigError, with_eval
+from ..errors import echo
+from ..evaluation import Summary, evaluate_into, scripted_policy
+from ..names import SCRIPTED
+from ..paths import check_path
 from ..progress import stderr
-from ..runs.folder import prepare_run_folder, runs_dir
+from ..runs.folder import check_claim, claim_folder, runs_dir, write_records
 from ..runs.training import best_team_policy, load_run_config
 from .options import (Case, Device, Json, Out, Preset, Quiet, Seed, Set, Threads, emit_json,
                       load_config, setup_compute)
@@ -41,33 +43,46 @@ def evaluate(
     actor k mod its n_def, and the episodes go to a folder of their own."""
     if (run is None) == (baseline is None):
         raise ConfigError("give either a RUN folder or --baseline NAME")
+    if out is not None:
+        out = check_path(out, "--out")
     dev = setup_compute(device, threads)
     if run is not None:
         if preset is not None:
             raise ConfigError("a RUN is evaluated in its own scene: --preset does not apply "
                               "(use --case for other team sizes, --set to change a field)")
+        run = check_path(run, "RUN")
+        if out is not None and out.resolve() == run.resolve():
+            out = None  # the run's own folder, as without --out
+        if out is not None:
+            check_claim(out, "evaluate-run")  # before the (slow) loading of the run
         cfg, policy = best_team_policy(run, dev, overrides or (), case)
-        name = run.name
-        own_case = case is None or cfg.scene.case == load_run_config(run).scene.case
-        folder = out or (run if own_case else
-                         runs_dir() / f"eval-{run.name}-{cfg.scene.case}-s{seed}")
-        if out is not None or not own_case:
-            prepare_run_folder(folder, cfg, kind="evaluate-run")
+        name, folder, kind = run.name, out, "evaluate-run"
+        if folder is None and cfg.scene.case != load_run_config(run).scene.case:
+            # another case: its episodes go to a folder of their own, the run stays as it is
+            folder = runs_dir() / f"eval-{run.name}-{cfg.scene.case}-s{seed}"
+            check_claim(folder, kind)
 
         def make_policy(env):
             return policy
     else:
         if baseline not in SCRIPTED:
-            raise ConfigError(f"unknown baseline '{baseline}' (known: {', '.join(SCRIPTED)})")
+            raise ConfigError(f"unknown baseline '{echo(baseline)}' (known: {', '.join(SCRIPTED)})")
         cfg = load_config(preset, case, overrides)
-        name = baseline
+        name, kind = baseline, "evaluate-baseline"
         folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}"
-        prepare_run_folder(folder, cfg, kind="evaluate-baseline")
+        scripted = scripted_policy(baseline, cfg.scene)  # built once, played once
 
         def make_policy(env):
-            return make_scripted(baseline, cfg.scene)
-    n = episodes or cfg.eval.episodes
-    report = evaluate_into(folder, cfg, make_policy, name, n, seed, dev, quiet)
+            return scripted
+    # --episodes and --seed are checked (and recorded) as eval.episodes and eval.seed
+    cfg = with_eval(cfg, episodes, seed)
+    n = cfg.eval.episodes
+    if folder is None:  # into the training run itself: eval.h5 only, its records stay
+        report = evaluate_into(run, cfg, make_policy, name, n, seed, dev, quiet)
+    else:
+        with claim_folder(folder, kind) as folder:
+            report = evaluate_into(folder, cfg, make_policy, name, n, seed, dev, quiet)
+            write_records(folder, cfg, kind)
     if as_json:
         emit_json(report)
     else:
