@@ -12,7 +12,6 @@ import yaml
 
 from ..config import ConfigError
 from ..errors import echo
-from ..evaluation import scripted_policy
 from ..runs.folder import runs_dir
 from ..runs.training import (check_run_folder, default_run_name, load_run_config, new_run,
                              trained_generations, train as train_run)
@@ -80,10 +79,6 @@ def train(
             sets.append(f"train.seed={seed}")
         cfg = load_config(preset, case, sets)
         run_dir = out or runs_dir() / default_run_name(cfg)
-        if cfg.net.prior != "none":  # a prior that cannot play this scene fails here
-            scripted_policy(cfg.net.prior, cfg.scene)
-        if cfg.maddpg.demo_episodes:
-            scripted_policy(cfg.maddpg.demo_teacher, cfg.scene)
         with new_run(cfg, run_dir):
             summary = train_run(cfg, run_dir, dev, quiet=quiet)
     if as_json:
