@@ -96,7 +96,10 @@ def _read_metrics(run_dir: Path) -> tuple[dict, dict]:
     if missing:
         raise ConfigError(f"{run_dir}/metrics.h5 lacks {', '.join(missing)}")
     attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
-    return cols, attrs | {"run": Path(run_dir).name}
+    run_dir = Path(run_dir)
+    in_sweep = run_dir.parent.name == "runs" and run_dir.parent.parent.name
+    name = f"{run_dir.parent.parent.name}/{run_dir.name}" if in_sweep else run_dir.name
+    return cols, attrs | {"run": name}
 
 
 def run_label(attrs: dict, group_by: str, with_case: bool = False) -> str:

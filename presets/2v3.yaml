@@ -1,7 +1,8 @@
 # Case 1 of the paper: 2 defenders against 3 intruders. Scene and rewards as SPEC.md but for
 # the interception value (sv_intercept, below). Learner values: the large-batch recipe
 # (docs/learners.md, "Large-batch learner and entity encoder") at a laptop budget of
-# train.max_minutes on a 2-core machine. Measured results: docs/journal.md.
+# train.max_minutes on a 2-core machine: MRPM 75.74 % held-out (seed 0; the MLP recipe
+# before it: 65.05 +- 8.15 % over three seeds; assign 91.99 %). docs/journal.md.
 scene:
   n_def: 2
   n_int: 3
@@ -34,9 +35,9 @@ reward:
   sv_damaged: -2.0
   sv_end: 5.0           # sign of (d) as SPEC §2 (the paper's print swaps it)
 net:
-  encoder: entity       # not in the paper: one MLP shared over the intruders and one over the
-                        # other defenders, pooled; any team sizes (policies/networks.py)
-  embed_width: 32
+  encoder: mlp          # the paper's dense MLP. entity (an encoder over intruder and defender
+                        # tokens, any team sizes): 72.00 % against 75.74 % held-out on 2v3, 55 min,
+                        # seed 0, at 0.6x the generations per minute (docs/journal.md)
   layers: 3             # the paper: 5 (the head's dense layers here)
   actor_width: 64       # not in the paper (Table 3 is missing)
   critic_width: 128

@@ -1,8 +1,9 @@
 # Case 2 of the paper: 3 defenders against 5 intruders. Scene and rewards as SPEC.md but for
 # the interception value (sv_intercept, below). Learner values: the 2v3 preset's recipe
 # (docs/learners.md) at a laptop budget of train.max_minutes on a 2-core machine, with the
-# two choices measured on 3v5 with the MLP recipe (velocity commands, one-step targets).
-# Measured results: docs/journal.md.
+# input choices measured on 3v5 with the MLP recipe before it (velocity commands, no
+# intercept inputs, one-step targets). This recipe is not yet measured on 3v5; the one
+# before it gave MRPM 5.87 +- 1.56 % (assign 93.55 %). docs/journal.md.
 scene:
   n_def: 3
   n_int: 5
@@ -35,9 +36,9 @@ reward:
   sv_damaged: -2.0
   sv_end: 5.0           # sign of (d) as SPEC §2 (the paper's print swaps it)
 net:
-  encoder: entity       # not in the paper: one MLP shared over the intruders and one over the
-                        # other defenders, pooled; any team sizes (policies/networks.py)
-  embed_width: 32
+  encoder: mlp          # the paper's dense MLP. entity (an encoder over intruder and defender
+                        # tokens, any team sizes): 72.00 % against 75.74 % held-out on 2v3, 55 min,
+                        # seed 0, at 0.6x the generations per minute (docs/journal.md)
   layers: 3             # the paper: 5 (the head's dense layers here)
   actor_width: 64       # not in the paper (Table 3 is missing)
   critic_width: 128
@@ -50,8 +51,7 @@ net:
                         # its nearest intruder; MADDPG then keeps an aim (docs/learners.md)
   velocity_commands: true  # not in the paper: the ego command is a desired velocity (velocity
                         # control); SR 1.70 -> 6.58 % on 3v5 with the MLP recipe (docs/journal.md)
-  intercept_inputs: true  # not in the paper: per intruder, each defender's predicted intercept time
-                        # and its arrival time; SR 56 -> 65 % with the MLP recipe (docs/journal.md)
+  intercept_inputs: false # on 2v3 SR 56 -> 65 %; on 3v5 mixed over two seeds (MLP recipe, docs/journal.md)
 maddpg:
   gamma: 0.95
   lr_actor: 0.001       # the paper: 0.02

@@ -64,7 +64,7 @@ def test_plot_sweep_folder(sweep, tmp_path, capsys):
     code, out, err = run(["plot", str(sweep), "--out", str(out_file), "--by", "run",
                           "--x", "generation,env_steps,wall_time", "--json"], capsys)
     assert code == 0, err
-    assert json.loads(out)["groups"] == {r.name: 1 for r in find_runs([sweep])}
+    assert json.loads(out)["groups"] == {f"{sweep.name}/{r.name}": 1 for r in find_runs([sweep])}
     assert starts_with(out_file, PNG)
 
 
