@@ -4,8 +4,9 @@
 
 For every case and defender it plays ``--episodes`` held-out episodes (evaluation seeds
 from 0, batches of the preset's ``eval.batch_size``, finished episodes dropped as they end,
-as `mrpm evaluate` does) after a warm-up batch of 64, and prints episodes/s and the success
-rate. The header prints the load average before and after: a busy CPU lowers the numbers.
+as `mrpm evaluate` does) after a warm-up batch of 64, and prints the wall and CPU seconds,
+episodes per wall second and the success rate. The header prints the load average before
+and after: a busy machine lowers episodes/s, and the CPU seconds less so.
 No numbers here are asserted by tests.
 """
 
@@ -38,18 +39,19 @@ def main() -> None:
     dev = torch.device("cpu")
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), "
           f"load average {os.getloadavg()[0]:.2f}")
-    print(f"{'case':>5} {'defender':>8} {'episodes':>9} {'seconds':>8} {'episodes/s':>11} {'SR':>7}")
+    print(f"{'case':>5} {'defender':>8} {'episodes':>9} {'wall s':>7} {'cpu s':>7} "
+          f"{'episodes/s':>11} {'SR':>7}")
     for case in args.cases.split(","):
         cfg = build_config(case, case=case)
         for name in args.names.split(","):
             def make(env, name=name):
                 return make_scripted(name, cfg.scene)
             evaluate_policy(cfg, make, 64, 0, dev, quiet=True)  # warm-up
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             summary, _ = evaluate_policy(cfg, make, args.episodes, 0, dev, quiet=True)
-            s = time.perf_counter() - t0
-            print(f"{case:>5} {name:>8} {args.episodes:>9} {s:>8.1f} {args.episodes / s:>11.1f} "
-                  f"{summary.success_rate:>7.2%}")
+            s, c = time.perf_counter() - t0, time.process_time() - c0
+            print(f"{case:>5} {name:>8} {args.episodes:>9} {s:>7.1f} {c:>7.1f} "
+                  f"{args.episodes / s:>11.1f} {summary.success_rate:>7.2%}", flush=True)
     print(f"load average after {os.getloadavg()[0]:.2f}")
 
 

@@ -274,7 +274,8 @@ class Assign(Scripted):
         vel = [dv.permute(2, 1, 0)[:, None, None].expand(2, *shape0)]
         t = [torch.zeros(shape0, device=dp.device, dtype=dp.dtype)]
         slack = [torch.full_like(t[0], _BIG)]
-        total = [torch.zeros_like(t[0])]
+        # Sums of interception times only where they are scored (total_weight != 0).
+        total = [torch.zeros_like(t[0])] if self.total_weight != 0 else None
         first = [torch.full(shape0, -1, device=dp.device, dtype=torch.long)]
         for k in range(1, self._max_len + 1):
             parent, last = lv[k]
@@ -324,35 +325,33 @@ class Assign(Scripted):
                 vel.append(select(rj, w_new, w0))
             t.append(t_new)
             slack.append(torch.minimum(slack[-1][parent], s_new))
-            total.append(total[-1][parent] + t_new * m)
+            if total is not None:
+                total.append(total[-1][parent] + t_new * m)
             first.append(torch.where((f0 < 0) & rj, last[:, None, None, None].expand_as(f0), f0))
         # Per sequence, the best first-leg mode by the sequence's own score (the first of
         # equals, as argmax; a loop over the few modes: argmax over a middle axis is slow).
-        slack_s, t_s, total_s = (torch.cat(x, 0) for x in (slack, t, total))  # (S, ns, nd, B)
-        own = slack_s.clamp(max=self.slack_cap) - self.makespan_weight * t_s
-        if self.total_weight != 0:
-            own = own - self.total_weight * total_s
+        series = [torch.cat(x, 0) for x in (slack, t, total) if x is not None]  # (S, ns, nd, B)
+        own = series[0].clamp(max=self.slack_cap) - self.makespan_weight * series[1]
+        if total is not None:
+            own = own - self.total_weight * series[2]
         best_own, mode_s = own[:, 0], torch.zeros_like(first[0][0, 0]).expand_as(own[:, 0])
-        slack_b, t_b, total_b = slack_s[:, 0], t_s[:, 0], total_s[:, 0]
+        chosen = [x[:, 0] for x in series]
         for j in range(1, ns):
             better = own[:, j] > best_own
             best_own = select(better, own[:, j], best_own)
             mode_s = torch.where(better, j, mode_s)
-            slack_b = select(better, slack_s[:, j], slack_b)
-            t_b = select(better, t_s[:, j], t_b)
-            total_b = select(better, total_s[:, j], total_b)
-        slack_s, t_s, total_s = slack_b, t_b, total_b  # (S, nd, B)
+            chosen = [select(better, x[:, j], c) for x, c in zip(series, chosen)]
         first_s = torch.cat(first, 0)[:, 0]  # (S, nd, B): the same for every speed
-        # Per sequence (S, nd, B) -> rows (3, nd * S, B): every plan gathers whole rows.
-        metrics = torch.stack([slack_s, t_s, total_s], 0)
-        s_count = metrics.shape[1]
-        rows = metrics.transpose(1, 2).reshape(3, nd * s_count, b)[:, plan_rows]
-        rows = rows.reshape(3, nd, -1, b)  # (3, nd, P, B)
+        # Per sequence (S, nd, B) -> rows (k, nd * S, B): every plan gathers whole rows.
+        metrics = torch.stack(chosen, 0)  # slack, time (and total) of each sequence's best mode
+        k, s_count = metrics.shape[:2]
+        rows = metrics.transpose(1, 2).reshape(k, nd * s_count, b)[:, plan_rows]
+        rows = rows.reshape(k, nd, -1, b)  # (k, nd, P, B)
         worst = rows[0].amin(0)  # (P, B)
         makespan = rows[1].amax(0)
-        tot = rows[2].sum(0)
-        score = (worst.clamp(max=self.slack_cap) - self.makespan_weight * makespan
-                 - self.total_weight * tot)
+        score = worst.clamp(max=self.slack_cap) - self.makespan_weight * makespan
+        if total is not None:
+            score = score - self.total_weight * rows[2].sum(0)
         if prev_targets is not None and self.keep_bonus != 0:
             f_rows = first_s.transpose(0, 1).reshape(nd * s_count, b)[plan_rows]
             f_rows = f_rows.reshape(nd, -1, b)  # (nd, P, B)
