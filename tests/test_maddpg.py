@@ -46,9 +46,8 @@ def test_termination_cuts_the_bootstrap():
     torch.testing.assert_close(y, batch.rewards)
 
 
-def test_trainer_stores_every_live_step_with_its_final_reward():
-    cfg = build_config("smoke", overrides=["train.method=maddpg",
-                                           "maddpg.episodes_per_generation=3"])
+def _one_generation(cfg):
+    """A trainer after one generation, and that generation's stored episodes."""
     trainer = Trainer(cfg, torch.device("cpu"))
     seen = {}
 
@@ -58,6 +57,13 @@ def test_trainer_stores_every_live_step_with_its_final_reward():
 
     trainer._store_transitions = spy
     trainer.step()
+    return trainer, seen
+
+
+def test_trainer_stores_every_live_step_with_its_final_reward():
+    cfg = build_config("smoke", overrides=["train.method=maddpg",
+                                           "maddpg.episodes_per_generation=3"])
+    trainer, seen = _one_generation(cfg)
     res, buf = seen["res"], trainer.pg.buffer
     live = res.terms.mask.any(-1)
     assert len(buf) == int(live.sum())
@@ -96,15 +102,7 @@ def test_stored_inputs_equal_recomputed_ones(sets):
     # into the critics' frame
     cfg = build_config("smoke", overrides=["train.method=maddpg", "maddpg.episodes_per_generation=3",
                                            *sets])
-    trainer = Trainer(cfg, torch.device("cpu"))
-    seen = {}
-
-    def spy(res, record):
-        seen["res"] = res
-        Trainer._store_transitions(trainer, res, record)
-
-    trainer._store_transitions = spy
-    trainer.step()
+    trainer, seen = _one_generation(cfg)
     res, buf, f = seen["res"], trainer.pg.buffer, trainer.features
     live = res.terms.mask.any(-1)
     n, m = len(buf), cfg.maddpg.n_step

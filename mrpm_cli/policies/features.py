@@ -66,9 +66,6 @@ class ObservationFeatures(nn.Module):
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
         self.obs_dim = 2 * self.n_agents * BLOCK
         self.rel_pos_scale = float(rel_pos_scale)
-        scale = torch.ones(self.n_agents, BLOCK, device=device)  # per value of one half
-        scale[1:, :2] = self.rel_pos_scale
-        self.register_buffer("scale", scale, persistent=False)
         self.sort_intruders, self.polar_inputs = bool(sort_intruders), bool(polar_inputs)
         self.ego_frame = bool(ego_frame)
         if velocity_gain is not None and not (self.ego_frame and velocity_gain > 0):
@@ -165,11 +162,10 @@ class ObservationFeatures(nn.Module):
             return None
         return self.inputs(obs, frame_only=True)[1]
 
-    def _frame_bl(self, x: Tensor) -> Tensor:
-        """Batch-last observations (2, N, 5, R) -> the frame, batch-last (2 or 4, R)."""
+    def _frame_bl(self, x: Tensor, key: Tensor) -> Tensor:
+        """Batch-last observations (2, N, 5, R) and their ``_intruder_key`` -> the frame,
+        batch-last (2 or 4, R)."""
         now = x[1, self.n_def:]  # (n_int, 5, R)
-        d2 = now[:, 0] * now[:, 0] + now[:, 1] * now[:, 1]
-        key = torch.where(now[:, 4] > 0.5, d2, torch.full_like(d2, float("inf")))
         nearest = first_argmin(key, 0)  # (R,)
         rel = now[:, :2].gather(0, nearest[None, None].expand(1, 2, -1))[0]  # (2, R)
         norm = torch.sqrt(rel[0] * rel[0] + rel[1] * rel[1])
@@ -219,8 +215,9 @@ class ObservationFeatures(nn.Module):
         lead = obs.shape[:-1]
         R = math.prod(lead)
         x = obs.detach().reshape(R, self.obs_dim).T.reshape(2, self.n_agents, BLOCK, R)
+        key = _intruder_key(x[1, self.n_def:])  # (n_int, R), for the frame and the order
         if frame is None and self.ego_frame:
-            fr = self._frame_bl(x)
+            fr = self._frame_bl(x, key)
             frame = fr.T.reshape(*lead, -1)
             if frame_only:
                 return obs, frame
@@ -242,7 +239,7 @@ class ObservationFeatures(nn.Module):
         if self.rel_pos_scale != 1.0:
             blocks[:, 1:, :2] *= self.rel_pos_scale
         if self.sort_intruders and self.n_int > 1:
-            rank = self._ranks(x[1, self.n_def:])  # (n_int, R): each intruder's place
+            rank = self._ranks(key)  # (n_int, R): each intruder's place
             ints = blocks[:, self.n_def:]  # (2, n_int, 5, R)
             ints.copy_(torch.empty_like(ints).scatter_(
                 1, rank[None, :, None].expand_as(ints), ints))
@@ -272,14 +269,12 @@ class ObservationFeatures(nn.Module):
         return torch.cat([out[self._own_idx], ints.reshape(-1, R),
                           out[self._mate_idx.reshape(-1)]])
 
-    def _ranks(self, now: Tensor) -> Tensor:
-        """Intruder blocks of the current half, batch-last (n_int, 5, R) -> each intruder's
-        place (n_int, R) when ordered by distance, running ones first, ties by slot."""
-        d2 = now[:, 0] * now[:, 0] + now[:, 1] * now[:, 1]
-        key = torch.where(now[:, 4] > 0.5, d2, torch.full_like(d2, float("inf")))  # (n_int, R)
+    def _ranks(self, key: Tensor) -> Tensor:
+        """``_intruder_key`` (n_int, R) -> each intruder's place (n_int, R) when ordered by
+        distance, running ones first, ties by slot."""
         before = key[None, :] < key[:, None]  # [j, k]: intruder k comes before j
         ties = (key[None, :] == key[:, None]) & torch.ones(
-            self.n_int, self.n_int, dtype=torch.bool, device=now.device).tril(-1)[:, :, None]
+            self.n_int, self.n_int, dtype=torch.bool, device=key.device).tril(-1)[:, :, None]
         return (before | ties).sum(1)
 
     def _intercept_times_bl(self, now: Tensor) -> Tensor:
@@ -312,10 +307,11 @@ class ObservationFeatures(nn.Module):
 
 
 def _intruder_key(now: Tensor) -> Tensor:
-    """Intruder blocks of one half (..., n_int, 5) -> squared distance (..., n_int), inf for
-    done intruders: the order of ``sort_intruders`` and the nearest of ``frame``."""
-    dist2 = now[..., :2].square().sum(-1)
-    return torch.where(now[..., 4] > 0.5, dist2, torch.full_like(dist2, float("inf")))
+    """Intruder blocks of the current half, batch-last (n_int, 5, R) -> squared distance
+    (n_int, R), inf for done intruders: the order of ``sort_intruders`` and the nearest of
+    ``frame``."""
+    d2 = now[:, 0] * now[:, 0] + now[:, 1] * now[:, 1]
+    return torch.where(now[:, 4] > 0.5, d2, torch.full_like(d2, float("inf")))
 
 
 def _rotate(v: Tensor, u: Tensor, direction: int) -> Tensor:
