@@ -1,7 +1,8 @@
 """Training throughput: where a generation's time goes, and the update beside a plain one.
 
     python benchmarks/train.py [--threads 1] [--cases 2v3,3v5] [--preset NAME] [--json]
-                               [--generations 3] [--set section.key=value ...]
+                               [--generations 3] [--parts updates,rollout,generation,ppo]
+                               [--set section.key=value ...]
 
 Per case (the case's own preset unless --preset), it prints:
 
@@ -14,7 +15,11 @@ Per case (the case's own preset unless --preset), it prints:
    inputs computed every step, and with x_PG acting on them (B = 1024 episodes);
 3. a few generations of ``mrpm train`` timed phase by phase: rollout (scene + inputs +
    actors), storing rows, updates, DE and elite selection, tests; and the loop's update
-   samples/s.
+   samples/s;
+4. a few iterations of MAPPO and IPPO training, phase by phase: rollout (scene, inputs,
+   Gaussian samples), batch (values, GAE, old log-probabilities), updates, tests; env
+   steps/s over the iteration and within the rollout, and update samples/s (one sample is
+   one defender at one step; ``--parts`` picks which of the four to run).
 
 Run it on a quiet machine; the thread count and the load are in the header.
 """
@@ -33,6 +38,7 @@ from torch import nn
 
 from mrpm_cli import rng
 from mrpm_cli.config import build_config
+from mrpm_cli.learners import onpolicy
 from mrpm_cli.learners import trainer as trainer_module
 from mrpm_cli.learners.buffer import Batch
 from mrpm_cli.learners.maddpg import MADDPG
@@ -202,6 +208,31 @@ def time_generations(cfg, generations: int) -> dict:
             "updates_samples_s": samples / max(totals.get("updates", 0.0), 1e-9)}
 
 
+def time_ppo(cfg, method: str, iterations: int) -> dict:
+    cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, method=method))
+    trainer = onpolicy.make_trainer(cfg, torch.device("cpu"))
+    trainer.step()  # warm-up
+    totals: dict[str, float] = {}
+    steps0, upd0 = trainer.env_steps, trainer.grad_updates
+    with _timed(totals, "rollout", onpolicy, "play"), \
+            _timed(totals, "batch", trainer, "_batch"), \
+            _timed(totals, "updates", trainer.ppo, "update"), \
+            _timed(totals, "tests", trainer, "test"):
+        t0 = time.perf_counter()
+        for _ in range(iterations):
+            trainer.step()
+        total = time.perf_counter() - t0
+    totals["rollout"] -= totals.get("tests", 0.0)
+    env_steps = trainer.env_steps - steps0
+    samples = (trainer.grad_updates - upd0) * cfg.ppo.minibatch * cfg.scene.n_def
+    return {"seconds_per_iteration": total / iterations,
+            "split": {k: v / iterations for k, v in totals.items()},
+            "env_steps_s": env_steps / total,
+            "rollout_env_steps_s": env_steps / max(totals["rollout"], 1e-9),
+            "update_samples_s": samples / max(totals.get("updates", 0.0), 1e-9),
+            "episodes": cfg.ppo.episodes, "minibatch": cfg.ppo.minibatch}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=1)
@@ -209,6 +240,7 @@ def main() -> None:
     ap.add_argument("--preset", default=None, help="preset (default: each case's own)")
     ap.add_argument("--generations", type=int, default=3)
     ap.add_argument("--batches", default="256,4096,16384")
+    ap.add_argument("--parts", default="updates,rollout,generation,ppo")
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     args = ap.parse_args()
@@ -218,30 +250,45 @@ def main() -> None:
     report = {"header": head, "cases": {}}
     for case in args.cases.split(","):
         cfg = build_config(args.preset or case, case, args.overrides)
-        report["cases"][case] = {
-            "updates": time_updates(cfg, [int(b) for b in args.batches.split(",")]),
-            "rollout": time_rollout(cfg),
-            "generation": time_generations(cfg, args.generations)}
+        parts, r = args.parts.split(","), {}
+        if "updates" in parts:
+            r["updates"] = time_updates(cfg, [int(b) for b in args.batches.split(",")])
+        if "rollout" in parts:
+            r["rollout"] = time_rollout(cfg)
+        if "generation" in parts:
+            r["generation"] = time_generations(cfg, args.generations)
+        if "ppo" in parts:
+            r["ppo"] = {m: time_ppo(cfg, m, args.generations) for m in ("mappo", "ippo")}
+        report["cases"][case] = r
     report["header"]["load_after"] = round(os.getloadavg()[0], 2)
     if args.json:
         print(json.dumps(report, indent=1))
         return
     print("training benchmark  " + "  ".join(f"{k} {v}" for k, v in head.items()))
     for case, r in report["cases"].items():
-        print(f"\n{case}: update samples/s")
-        print(f"{'batch':>7s} {'stored inputs':>14s} {'recomputed':>11s} {'plain nn.Linear':>16s}")
-        for u in r["updates"]:
-            print(f"{u['batch']:7d} {u['stored_samples_s']:14,.0f} {u['recompute_samples_s']:11,.0f} "
-                  f"{u['plain_linear_samples_s']:16,.0f}")
-        ro = r["rollout"]
-        print(f"{case}: rollout env steps/s (B = {ro['episodes']}): bare {ro['bare_steps_s']:,.0f}, "
-              f"with inputs {ro['inputs_steps_s']:,.0f}, with inputs and x_PG "
-              f"{ro['policy_steps_s']:,.0f} ({ro['policy_over_bare']:.2f} of bare)")
-        g = r["generation"]
-        split = ", ".join(f"{k} {v:.2f}" for k, v in g["split"].items())
-        print(f"{case}: one generation {g['seconds_per_generation']:.2f} s ({split}); loop "
-              f"{g['loop_samples_s']:,.0f} update samples/s, {g['updates_samples_s']:,.0f} "
-              f"within the updates")
+        if "updates" in r:
+            print(f"\n{case}: update samples/s")
+            print(f"{'batch':>7s} {'stored inputs':>14s} {'recomputed':>11s} {'plain nn.Linear':>16s}")
+            for u in r["updates"]:
+                print(f"{u['batch']:7d} {u['stored_samples_s']:14,.0f} "
+                      f"{u['recompute_samples_s']:11,.0f} {u['plain_linear_samples_s']:16,.0f}")
+        if "rollout" in r:
+            ro = r["rollout"]
+            print(f"{case}: rollout env steps/s (B = {ro['episodes']}): bare "
+                  f"{ro['bare_steps_s']:,.0f}, with inputs {ro['inputs_steps_s']:,.0f}, with "
+                  f"inputs and x_PG {ro['policy_steps_s']:,.0f} ({ro['policy_over_bare']:.2f} of bare)")
+        if "generation" in r:
+            g = r["generation"]
+            split = ", ".join(f"{k} {v:.2f}" for k, v in g["split"].items())
+            print(f"{case}: one generation {g['seconds_per_generation']:.2f} s ({split}); loop "
+                  f"{g['loop_samples_s']:,.0f} update samples/s, {g['updates_samples_s']:,.0f} "
+                  f"within the updates")
+        for m, p in r.get("ppo", {}).items():
+            split = ", ".join(f"{k} {v:.2f}" for k, v in p["split"].items())
+            print(f"{case}: {m} iteration ({p['episodes']} episodes, minibatch {p['minibatch']}) "
+                  f"{p['seconds_per_iteration']:.2f} s ({split}); {p['env_steps_s']:,.0f} env "
+                  f"steps/s ({p['rollout_env_steps_s']:,.0f} in the rollout), "
+                  f"{p['update_samples_s']:,.0f} update samples/s")
     print(f"\nload after {report['header']['load_after']}")
 
 

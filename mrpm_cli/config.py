@@ -237,6 +237,41 @@ class MADDPGConfig:
 
 
 @dataclass(frozen=True)
+class PPOConfig:
+    """MAPPO and IPPO (not in the paper; learners/ppo.py): the tuned values of both presets."""
+
+    episodes: int = 256  # parallel whole episodes per iteration (one iteration = one generation)
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    lr: float = 0.001  # actor and critic (Adam)
+    anneal_lr: bool = False  # linear to 0 over train.generations (or train.max_env_steps)
+    epochs: int = 3  # passes over each iteration's samples
+    minibatch: int = 4096  # (episode, step) rows per gradient step, every defender of each
+    clip: float = 0.2  # the surrogate's ratio clip
+    value_clip: float = 0.0  # clip of the value change around the old value (0: none)
+    value_coef: float = 0.5
+    entropy_coef: float = 0.0
+    grad_clip: float = 0.5  # gradient-norm clip (0: none)
+    target_kl: float = 0.0  # stop an iteration's epochs once the approximate KL passes it (0: never)
+    init_log_std: float = 0.0  # the Gaussian's log std on the actors' pre-sigmoid outputs at the start
+    share_actor: bool = True  # one actor for all defenders, told its slot (else one per defender)
+    value_norm: bool = True  # the critics learn returns standardised by running statistics
+
+    def validate(self) -> None:
+        _require(self.episodes >= 1 and self.epochs >= 1 and self.minibatch >= 1,
+                 "ppo.episodes, ppo.epochs and ppo.minibatch must be at least 1")
+        _require(self.episodes <= MAX_BATCH, f"ppo.episodes must be at most {MAX_BATCH} (the "
+                 f"episodes of an iteration are played at once, every step of each held in memory)")
+        _require(0 <= self.gamma <= 1 and 0 <= self.gae_lambda <= 1,
+                 "ppo.gamma and ppo.gae_lambda must be in [0, 1]")
+        _require(self.lr > 0, "ppo.lr must be positive")
+        _require(self.clip > 0, "ppo.clip must be positive")
+        for name in ("value_clip", "value_coef", "entropy_coef", "grad_clip", "target_kl"):
+            _require(getattr(self, name) >= 0, f"ppo.{name} must not be negative")
+        _require(-5 <= self.init_log_std <= 2, "ppo.init_log_std must be in [-5, 2]")
+
+
+@dataclass(frozen=True)
 class DEConfig:
     """Differential evolution over teams (Eqs. 6-8)."""
 
@@ -254,7 +289,7 @@ class DEConfig:
 class TrainConfig:
     """The training run: method, budget, tests and checkpoints."""
 
-    method: str = "mrpm"  # mrpm | mrpm-we | maddpg | de
+    method: str = "mrpm"  # mrpm | mrpm-we | maddpg | de | mappo | ippo
     generations: int = 3_500_000  # the paper's; tuned presets give a laptop budget
     max_env_steps: int = 0  # stop early once this many scene steps were played (0: no cap)
     # stop early once the generations took this many minutes of wall time (0: no cap; the
@@ -315,6 +350,7 @@ class Config:
     net: NetConfig = field(default_factory=NetConfig)
     maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
     de: DEConfig = field(default_factory=DEConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
 

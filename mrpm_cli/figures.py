@@ -19,7 +19,8 @@ X_AXES = {"generation": "generation", "env_steps": "environment steps",
 PANELS = (("reward_full_mean", "(a) team reward $R_T$"),
           ("fitness_max", "(b) best team fitness $F_T$"),
           ("test_success_rate", "(c) test success rate"))
-METHOD_LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE"}
+METHOD_LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
+                 "mappo": "MAPPO", "ippo": "IPPO"}
 VARIANTS = names.VARIANTS
 
 

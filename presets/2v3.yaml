@@ -65,6 +65,24 @@ maddpg:
   warmup: 10000
   n_step: 5             # not in the paper (one-step targets): 5-step TD targets doubled the
                         # 2v3 test SR of the MLP recipe (docs/journal.md)
+ppo:                    # MAPPO and IPPO (not in the paper; docs/learners.md), at MRPM's budget
+  episodes: 256         # whole episodes per iteration: more iterations per minute beat larger
+                        # batches on 2v3 (256 against 1024, 8-minute runs, docs/journal.md)
+  gamma: 0.99
+  gae_lambda: 0.95
+  lr: 0.001             # 0.003: no better in an 8-minute 2v3 run; with init_log_std -1 it diverged
+  anneal_lr: false      # the budget is max_minutes
+  epochs: 3
+  minibatch: 4096
+  clip: 0.2
+  value_clip: 0.0
+  value_coef: 0.5
+  entropy_coef: 0.0
+  grad_clip: 0.5
+  target_kl: 0.0
+  init_log_std: 0.0
+  share_actor: true     # one actor with a one-hot slot index
+  value_norm: true
 de:
   population: 10
   f_s: 0.48

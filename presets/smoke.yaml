@@ -15,6 +15,10 @@ maddpg:
   warmup: 200
 de:
   population: 4
+ppo:
+  episodes: 8
+  minibatch: 256
+  epochs: 2
 train:
   generations: 4
   episodes_per_team: 1

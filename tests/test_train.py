@@ -14,7 +14,7 @@ from mrpm_cli.cli.app import main
 from mrpm_cli.runs.h5 import read_table
 from train_runs import assert_resume_equals_one_go, assert_same, metrics, train, train_resume
 
-METHODS = ["mrpm", "mrpm-we", "maddpg", "de"]
+METHODS = ["mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo"]
 
 
 @pytest.mark.parametrize("method", METHODS)

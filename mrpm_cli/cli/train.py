@@ -1,4 +1,4 @@
-"""`mrpm train`: train defenders with MRPM, MRPM-we, MADDPG or DE into a run folder."""
+"""`mrpm train`: train defenders with MRPM, MRPM-we, MADDPG, DE, MAPPO or IPPO into a run folder."""
 
 from __future__ import annotations
 
@@ -24,6 +24,8 @@ class Method(str, Enum):
     mrpm_we = "mrpm-we"
     maddpg = "maddpg"
     de = "de"
+    mappo = "mappo"
+    ippo = "ippo"
 
 
 class Variant(str, Enum):
@@ -35,7 +37,7 @@ class Variant(str, Enum):
 
 def train(
     case: Case = None,
-    method: Annotated[Optional[Method], typer.Option("--method", help="Learner: mrpm (DE + MADDPG + elite selection), mrpm-we (without elite selection), maddpg, de. Default: the preset's train.method.")] = None,
+    method: Annotated[Optional[Method], typer.Option("--method", help="Learner: mrpm (DE + MADDPG + elite selection), mrpm-we (without elite selection), maddpg, de, mappo (PPO with centralised critics), ippo (PPO with independent critics). Default: the preset's train.method.")] = None,
     reward: Annotated[Optional[Variant], typer.Option("--reward", help="Reward variant: full (MRPM), u, ur, uc (MRPM-II). Default: the preset's reward.variant.")] = None,
     preset: Preset = None,
     overrides: Set = None,

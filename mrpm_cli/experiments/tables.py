@@ -11,7 +11,8 @@ import numpy as np
 
 from ..evaluation import wilson_interval
 
-LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE"}
+LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
+          "mappo": "MAPPO", "ippo": "IPPO"}
 COLUMNS = ("case", "row", "seeds", "sr_mean", "sr_std", "ci_low", "ci_high",
            "damaged_intruders", "surviving_defenders", "env_steps", "grad_updates",
            "train_minutes")

@@ -57,3 +57,28 @@ def _ahead(x: Tensor, j: int) -> Tensor:
         return x
     pad = torch.zeros_like(x[:, :j])
     return torch.cat([x[:, j:], pad], 1)
+
+
+def gae(rewards: Tensor, values: Tensor, terminal: Tensor, live: Tensor, gamma: float,
+        lam: float) -> tuple[Tensor, Tensor]:
+    """Generalised advantage estimates (Schulman et al. 2016) of whole recorded episodes:
+    rewards, terminal, live (B, K, n_def) (live: defender i acted at step k), values
+    (B, K+1, n_def), values[:, k] = V(obs[:, k]) -> (advantages, returns) (B, K, n_def),
+    zero where not live.
+
+        delta_k = r_k + gamma (1 - terminal_k) V_{k+1} - V_k
+        A_k     = delta_k + gamma lam (1 - terminal_k) live_{k+1} A_{k+1},   A_K = 0
+
+    so a terminal step (damaged, or every intruder done) does not bootstrap, and the last
+    step at the time limit bootstraps from V(obs_K) (the time limit is not terminal, as for
+    MADDPG). Returns are A + V, the critics' targets."""
+    go = (~terminal).to(values.dtype)
+    on = live.to(values.dtype)
+    delta = (rewards + gamma * go * values[:, 1:] - values[:, :-1]) * on
+    carry = go * torch.cat([on[:, 1:], torch.zeros_like(on[:, :1])], 1) * (gamma * lam)
+    adv = torch.zeros_like(delta)
+    running = torch.zeros_like(delta[:, 0])
+    for k in range(delta.shape[1] - 1, -1, -1):  # over time steps: every episode and agent at once
+        running = delta[:, k] + carry[:, k] * running
+        adv[:, k] = running
+    return adv, (adv + values[:, :-1]) * on

@@ -23,6 +23,7 @@ from ..config import (Config, ConfigError, apply_override, from_dict, parse_case
                       without_retired)
 from ..errors import echo
 from ..paths import atomic_write, check_path
+from ..learners.onpolicy import make_trainer
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
 from ..progress import bars_enabled, progress_bar, stderr
@@ -139,7 +140,7 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
     """Train to ``cfg.train.generations`` (or the env-step or wall-time cap), checkpointing
     on the way;
     with ``resume``, continue from the newest checkpoint in ``run_dir``."""
-    trainer = Trainer(cfg, device)
+    trainer = make_trainer(cfg, device)
     log = MetricsLog(run_dir / METRICS, {"config": yaml.safe_dump(cfg.to_dict()),
                                          "method": cfg.train.method,
                                          "variant": cfg.reward.variant,
