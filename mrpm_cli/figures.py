@@ -225,7 +225,7 @@ def _panels(axes, groups: dict, x: str, window: int | None, plt) -> None:
             ax.set_ylim(-0.02, 1.02)
             ax.yaxis.set_major_formatter(PercentFormatter(1.0))
     axes[0].set_ylabel("mean over the generation's episodes")
-    axes[1].set_ylabel("best of the population")
+    axes[1].set_ylabel("best of the population (MAPPO, IPPO: mean)")
     axes[2].set_ylabel("held-out test episodes")
 
 

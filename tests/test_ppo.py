@@ -163,10 +163,10 @@ def test_resume_equals_one_go_and_same_seed_same_run(method, sets, tmp_path, cap
 @pytest.mark.parametrize("method", ["mappo", "ippo"])
 def test_ppo_learns_to_intercept(method):
     """presets/easy1v1.yaml: a single intruder. Far better than the untrained team in well
-    under a minute."""
-    cfg = build_config("easy1v1", overrides=[f"train.method={method}", "train.generations=12",
-                                             "train.test_every=12", "ppo.episodes=64",
-                                             "ppo.minibatch=1024"])
+    under a minute (measured: 5 % untrained, 34 % after 16 iterations, 19-29 s)."""
+    cfg = build_config("easy1v1", overrides=[f"train.method={method}", "train.generations=16",
+                                             "train.test_every=16", "ppo.episodes=64",
+                                             "ppo.minibatch=512", "ppo.epochs=4", "ppo.lr=0.003"])
     trainer = make_trainer(cfg, torch.device("cpu"))
     untrained_sr = trainer.test()[0]
     for _ in range(cfg.train.generations):

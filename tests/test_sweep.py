@@ -148,6 +148,33 @@ def test_local_pool_and_ray_give_the_same_table(tmp_path, capsys):
     assert [r["row"] for r in tables[0]] == ["MRPM-full", "MRPM-ur"]
 
 
+def test_a_finished_job_is_reused_when_only_sections_it_does_not_read_changed():
+    from mrpm_cli.config import build_config
+    from mrpm_cli.experiments.jobs import same_settings
+
+    base = build_config("smoke")
+    ppo = build_config("smoke", overrides=["ppo.lr=0.01"])
+    maddpg = build_config("smoke", overrides=["maddpg.lr_actor=0.01"])
+    scene = build_config("smoke", overrides=["scene.d_col=3"])
+    assert same_settings("mrpm", base, ppo) and not same_settings("mrpm", base, maddpg)
+    assert same_settings("mappo", base, maddpg) and not same_settings("ippo", base, ppo)
+    assert same_settings("assign", base, ppo) and same_settings("greedy", base, maddpg)
+    assert not any(same_settings(m, base, scene) for m in ("assign", "mrpm", "mappo"))
+
+
+def test_mappo_and_ippo_rows_in_compare_and_ablate(tmp_path, capsys):
+    code, out, err = run(["compare", "--case", "2v3", "--methods", "mappo,ippo", "--seeds", "1",
+                          "--out", str(tmp_path / "c"), "--json", *FAST], capsys)
+    assert code == 0, err
+    rows = list(csv.DictReader((tmp_path / "c" / "table.csv").open()))
+    assert [r["row"] for r in rows] == ["MAPPO", "IPPO"]
+    assert all(int(r["grad_updates"]) > 0 and int(r["env_steps"]) > 0 for r in rows)
+    code, out, err = run(["ablate", "--case", "2v3", "--method", "ippo", "--rewards", "u",
+                          "--seeds", "1", "--out", str(tmp_path / "a"), *FAST], capsys)
+    assert code == 0, err
+    assert [r["row"] for r in csv.DictReader((tmp_path / "a" / "table.csv").open())] == ["IPPO-u"]
+
+
 @pytest.mark.parametrize("argv, message", [
     (["compare", "--methods", "mrpm,bogus"], "unknown method 'bogus'"),
     (["ablate", "--rewards", "u,xx"], "unknown reward variant 'xx'"),

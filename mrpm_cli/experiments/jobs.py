@@ -62,11 +62,27 @@ def job_folder(sweep_dir: Path, job: Job) -> Path:
     return sweep_dir / "runs" / job.name
 
 
-def _holds_config(folder: Path, cfg: Config) -> bool:
-    """Whether the run folder's resolved ``config.yaml`` is ``cfg``."""
+# The config sections a method does not read: a finished job is reused when every other
+# section is as the job's config has it (a scripted defender's evaluation stays valid
+# when only the learners' settings changed, an MRPM run when only PPO's did).
+UNUSED_SECTIONS = {"scripted": ("net", "maddpg", "de", "ppo", "train"),
+                   "mappo": ("maddpg", "de"), "ippo": ("maddpg", "de")}
+
+
+def same_settings(method: str, a: Config, b: Config) -> bool:
+    """Whether two configs agree on every section ``method`` reads."""
+    key = "scripted" if method in SCRIPTED else method
+    unused = UNUSED_SECTIONS.get(key, ("ppo",))
+    da, db = a.to_dict(), b.to_dict()
+    return all(da[k] == db[k] for k in da if k not in unused)
+
+
+def _holds_config(folder: Path, job: "Job", cfg: Config) -> bool:
+    """Whether the run folder's resolved ``config.yaml`` has ``cfg``'s settings for the
+    job's method."""
     from ..runs.training import load_run_config
 
-    return load_run_config(folder).to_dict() == cfg.to_dict()
+    return same_settings(job.method, load_run_config(folder), cfg)
 
 
 def located(result: dict, shown: str) -> dict:
@@ -82,8 +98,8 @@ def located(result: dict, shown: str) -> dict:
 
 def finished_result(sweep_dir: Path, job: Job) -> dict | None:
     """The stored result of ``job`` if it already ran to the end with these settings: the
-    same job and the same resolved config (so an edited preset is not silently reused),
-    with its paths naming the folder where it is now."""
+    same job and the same resolved config in every section its method reads (so an edited
+    preset is not silently reused), with its paths naming the folder where it is now."""
     folder = job_folder(sweep_dir, job)
     try:
         result = json.loads((folder / RESULT).read_text())
@@ -92,7 +108,7 @@ def finished_result(sweep_dir: Path, job: Job) -> dict | None:
     if result.get("job") != job.to_dict():
         return None
     try:
-        same = _holds_config(folder, job.config())
+        same = _holds_config(folder, job, job.config())
     except ConfigError:
         return None
     return located(result, shown_path(folder)) if same else None
@@ -124,7 +140,7 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1,
             write_records(folder, cfg, kind="evaluate-baseline")
     else:
         if (folder / "config.yaml").is_file():
-            if not _holds_config(folder, cfg):
+            if not _holds_config(folder, job, cfg):
                 raise ConfigError(f"{folder} holds a run with other settings; remove it or "
                                   f"choose another --out")
             result["train"] = train(cfg, folder, dev, resume=True, quiet=True)
