@@ -148,8 +148,9 @@ def test_learning_rate_anneals_over_the_budget():
 
 @pytest.mark.parametrize("method, sets", [
     ("mappo", []),
-    ("ippo", ["ppo.share_actor=false", "ppo.value_clip=0.2", "ppo.entropy_coef=0.01"]),
-    ("mappo", ["net.encoder=entity", "ppo.target_kl=0.001"]),
+    pytest.param("ippo", ["ppo.share_actor=false", "ppo.value_clip=0.2",
+                          "ppo.entropy_coef=0.01"], marks=pytest.mark.slow),
+    pytest.param("mappo", ["net.encoder=entity", "ppo.target_kl=0.001"], marks=pytest.mark.slow),
 ])
 def test_resume_equals_one_go_and_same_seed_same_run(method, sets, tmp_path, capsys):
     settings = [f"train.method={method}", *sets]

@@ -4,6 +4,7 @@ cases:
 rows:
 - mappo
 - ippo
+- assign
 seeds: 1
 first_seed: 0
 preset: null
