@@ -63,17 +63,7 @@ class OnPolicyTrainer(Trainer):
             "entropy": stats.get("entropy", math.nan),
             "approx_kl": stats.get("approx_kl", math.nan),
             "clip_fraction": stats.get("clip_fraction", math.nan)}
-        self.generation += 1
-        test = self.test() if self.generation % cfg.train.test_every == 0 else None
-        row.update(test_success_rate=test[0] if test else math.nan,
-                   test_fitness=test[1] if test else math.nan,
-                   test_damaged=test[2] if test else math.nan,
-                   best_test_fitness=self.best_test_fitness,
-                   best_test_success_rate=self.best_test_success)
-        self.wall_time += time.perf_counter() - t0
-        row.update(generation=g, env_steps=self.env_steps, grad_updates=self.grad_updates,
-                   wall_time=self.wall_time)
-        return row
+        return self._end_generation(row, t0)
 
     def _policy(self, record: list):
         """The stochastic scene policy: network inputs once per step, a Gaussian sample of

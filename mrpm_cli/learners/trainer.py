@@ -119,8 +119,14 @@ class Trainer:
                        member_fitness_max=res.member_fitness.mean(0).cpu())
         row.update(self._update_pg())
 
+        return self._end_generation(row, t0)
+
+    def _end_generation(self, row: dict, t0: float) -> dict[str, float | Tensor]:
+        """Count the generation, test every train.test_every-th, and complete its metrics
+        row with the test values and the counters (``t0``: when the generation began)."""
+        g = self.generation
         self.generation += 1
-        test = self.test() if self.generation % cfg.train.test_every == 0 else None
+        test = self.test() if self.generation % self.cfg.train.test_every == 0 else None
         row.update(test_success_rate=test[0] if test else math.nan,
                    test_fitness=test[1] if test else math.nan,
                    test_damaged=test[2] if test else math.nan,
