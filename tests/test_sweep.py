@@ -68,6 +68,18 @@ def test_rerun_reuses_finished_runs(compare_sweep, capsys):
     assert [r["row"] for r in summary["rows"]] == ["MRPM", "DE", "greedy"]
 
 
+def test_the_same_settings_spelled_otherwise_are_reused(compare_sweep, capsys):
+    """A --set that only restates the preset's value names the same job."""
+    metrics = compare_sweep / "runs" / "2v3-mrpm-full-s0" / "metrics.h5"
+    before = metrics.stat().st_mtime_ns
+    code, out, err = run(["compare", "--case", "2v3", "--methods", "mrpm,de,greedy",
+                          "--seeds", "1", "--out", str(compare_sweep), "--json", *FAST,
+                          "--set", "net.encoder=mlp", "--set", "de.population=4"], capsys)
+    assert code == 0, err
+    assert metrics.stat().st_mtime_ns == before
+    assert json.loads(out)["failed"] == []
+
+
 def test_a_moved_sweep_names_its_runs_where_they_are(compare_sweep, tmp_path, capsys,
                                                      monkeypatch):
     """Paths in a sweep's results name the folders from the working directory, also for

@@ -58,6 +58,18 @@ class Job:
         return d
 
 
+# How a job's config was spelled (a preset file, --set overrides) is not part of what it
+# is: two jobs are the same when these fields and their resolved configs agree.
+SPELLING = ("preset", "overrides")
+
+
+def same_job(stored: dict, job: Job) -> bool:
+    """Whether a stored job's identity (case, method, variant, seeds, episodes) is ``job``'s."""
+    mine = job.to_dict()
+    return {k: v for k, v in stored.items() if k not in SPELLING} == \
+        {k: v for k, v in mine.items() if k not in SPELLING}
+
+
 def job_folder(sweep_dir: Path, job: Job) -> Path:
     return sweep_dir / "runs" / job.name
 
@@ -99,13 +111,14 @@ def located(result: dict, shown: str) -> dict:
 def finished_result(sweep_dir: Path, job: Job) -> dict | None:
     """The stored result of ``job`` if it already ran to the end with these settings: the
     same job and the same resolved config in every section its method reads (so an edited
-    preset is not silently reused), with its paths naming the folder where it is now."""
+    preset is not silently reused, while the same settings reached through other --set
+    overrides are), with its paths naming the folder where it is now."""
     folder = job_folder(sweep_dir, job)
     try:
         result = json.loads((folder / RESULT).read_text())
     except (OSError, ValueError):
         return None
-    if result.get("job") != job.to_dict():
+    if not isinstance(result.get("job"), dict) or not same_job(result["job"], job):
         return None
     try:
         same = _holds_config(folder, job, job.config())

@@ -1,7 +1,10 @@
 command: compare
 cases:
 - 2v3
+- 3v5
 rows:
+- mrpm
+- maddpg
 - mappo
 - ippo
 - assign
@@ -9,6 +12,6 @@ seeds: 1
 first_seed: 0
 preset: null
 overrides: []
-episodes: 100000
+episodes: null
 eval_seed: 0
 executor: local
