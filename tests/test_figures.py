@@ -99,6 +99,7 @@ def test_replay_baseline_is_evaluate_episode(tmp_path, monkeypatch, capsys):
         assert float(f["completion_time"][1]) == pytest.approx(report["completion_time"], abs=1e-3)
 
 
+@pytest.mark.slow  # over 25 s on the 2-core machine
 def test_replay_several_teams_share_one_episode(run_dir, tmp_path, monkeypatch, capsys):
     """Runs and baselines in one figure: each panel is the episode that team plays alone."""
     monkeypatch.setenv("MRPM_RUNS_DIR", str(tmp_path / "runs"))

@@ -1,5 +1,7 @@
 """MADDPG and MRPM learn to intercept a single intruder (presets/easy1v1.yaml) far better
-than their untrained teams, in well under a minute each on the 2-core machine."""
+than their untrained teams: 1.5-3 minutes each on the 2-core machine, so marked slow
+(`python -m pytest -m slow`); the default suite's learning checks are the PPO ones in
+test_ppo.py and the smoke runs of every method."""
 
 import pytest
 import torch
@@ -8,6 +10,7 @@ from mrpm_cli.config import build_config
 from mrpm_cli.learners.trainer import Trainer
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method, overrides", [
     ("mrpm", []),
     ("maddpg", ["maddpg.updates_per_generation=400"]),

@@ -143,6 +143,7 @@ def test_shards_then_gather(tmp_path, capsys):
     assert [r["row"] for r in json.loads(out)["rows"]] == ["MRPM-u", "MRPM-uc"]
 
 
+@pytest.mark.slow  # over 25 s on the 2-core machine
 def test_local_pool_and_ray_give_the_same_table(tmp_path, capsys):
     """Two workers of the local pool, then a real local Ray instance, on the same jobs:
     the runs are seeded, so both tables agree exactly."""

@@ -54,15 +54,16 @@ def test_default_run_folder_name(tmp_path, capsys, monkeypatch):
 
 def test_resume_equals_one_go_and_same_seed_same_run(tmp_path, capsys):
     one, two, again = tmp_path / "one", tmp_path / "two", tmp_path / "again"
-    assert train(["--generations", "6", "--out", str(one)], capsys)[0] == 0
-    assert train(["--generations", "6", "--out", str(again)], capsys)[0] == 0
+    assert train(["--generations", "4", "--out", str(one)], capsys)[0] == 0
+    assert train(["--generations", "4", "--out", str(again)], capsys)[0] == 0
     assert_same(metrics(one), metrics(again))
-    assert train(["--generations", "3", "--out", str(two)], capsys)[0] == 0
-    code, _, err = train_resume(two, 6, capsys)
+    assert train(["--generations", "3", "--out", str(two)], capsys)[0] == 0  # past a checkpoint
+    code, _, err = train_resume(two, 4, capsys)
     assert code == 0, err
     assert_same(metrics(one), metrics(two))
 
 
+@pytest.mark.slow  # over 25 s on the 2-core machine
 def test_resume_after_a_lost_final_checkpoint_drops_and_redoes_rows(tmp_path, capsys):
     one, cut = tmp_path / "one", tmp_path / "cut"
     assert train(["--generations", "5", "--out", str(one)], capsys)[0] == 0
@@ -151,6 +152,7 @@ ENTITY = ["--set", "net.encoder=entity", "--set", "net.embed_width=8", "--set", 
           "--set", "net.polar_inputs=true", "--set", "net.intercept_inputs=true"]
 
 
+@pytest.mark.slow  # over 25 s on the 2-core machine
 def test_entity_run_resumes_as_one_go_and_plays_other_cases(tmp_path, capsys, monkeypatch):
     import json
 

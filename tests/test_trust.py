@@ -253,6 +253,12 @@ def _torch_loading(pid: int) -> bool:
         return False
 
 
+def _interruptible():
+    """As from a terminal: SIGINT at its default (a pytest-xdist worker ignores it, and an
+    ignored signal stays ignored in the processes it starts)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc")
 @pytest.mark.parametrize("when", ["importing torch", "playing"])
 def test_ctrl_c_is_one_line(when, tmp_path):
@@ -262,7 +268,8 @@ def test_ctrl_c_is_one_line(when, tmp_path):
     out = tmp_path / "ev"
     proc = subprocess.Popen([sys.executable, "-m", "mrpm_cli", "evaluate", "--baseline",
                              "greedy", "-n", "1000000", "-q", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_interruptible)
     ready = (lambda: _torch_loading(proc.pid)) if when == "importing torch" else out.exists
     deadline = time.time() + 120
     while not ready() and proc.poll() is None and time.time() < deadline:
