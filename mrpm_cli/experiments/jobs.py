@@ -65,9 +65,9 @@ SPELLING = ("preset", "overrides")
 
 def same_job(stored: dict, job: Job) -> bool:
     """Whether a stored job's identity (case, method, variant, seeds, episodes) is ``job``'s."""
-    mine = job.to_dict()
-    return {k: v for k, v in stored.items() if k not in SPELLING} == \
-        {k: v for k, v in mine.items() if k not in SPELLING}
+    def identity(d: dict) -> dict:
+        return {k: v for k, v in d.items() if k not in SPELLING}
+    return identity(stored) == identity(job.to_dict())
 
 
 def job_folder(sweep_dir: Path, job: Job) -> Path:
