@@ -1,13 +1,13 @@
-"""Write results/table4.json: one row per committed run folder with a held-out evaluation
-(``results/*/runs/*/result.json``), paths relative to the repository root.
+"""Write results/table4.json from the Table 4 sweeps, and print its tables as markdown.
 
     python results/table4.py
 
-Each row: case, method, variant, seed, run (the folder), episodes, eval_seed, successes,
-success_rate, ci_low, ci_high, train_minutes, env_steps, grad_updates, and design (the
-learner recipe, read from the run's config.yaml: encoder, batch, x_PG episodes, K).
-``paper`` holds the paper's Table 4 (SPEC §6). ``tests/test_results.py`` checks every row
-against its folder.
+The sweeps are ``results/compare-55min`` (methods) and ``results/ablate-55min`` (reward
+variants; its ``full`` runs are copies of the compare sweep's MRPM runs and appear once).
+Each row: case, method, variant, seed (null for a scripted defender), run (the committed
+folder, relative to the repository root), episodes, eval_seed, successes, success_rate,
+ci_low, ci_high, train_minutes, env_steps and grad_updates. ``paper`` holds the paper's
+Table 4 (SPEC §6). ``tests/test_results.py`` checks every row against its folder.
 """
 
 from __future__ import annotations
@@ -15,47 +15,102 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import yaml
+import numpy as np
+
+from mrpm_cli.evaluation import wilson_interval
 
 ROOT = Path(__file__).resolve().parent.parent
+SWEEPS = ("results/compare-55min", "results/ablate-55min")
 PAPER = {"2v3": {"mrpm": 0.9702, "mrpm-we": 0.6831, "maddpg": 0.4336, "de": 0.0,
                  "mrpm-ur": 0.6074, "mrpm-uc": 0.1365, "mrpm-u": 0.0},
          "3v5": {"mrpm": 0.9127, "mrpm-we": 0.7226, "maddpg": 0.4049, "de": 0.0,
                  "mrpm-ur": 0.0321, "mrpm-uc": 0.0040, "mrpm-u": 0.0}}
+# Table rows: a learner's name, or MRPM with a reward variant (the ablation)
+ORDER = ("mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo", "mrpm-ur", "mrpm-uc", "mrpm-u",
+         "assign", "greedy")
+LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
+          "mappo": "MAPPO", "ippo": "IPPO", "mrpm-ur": "MRPM-ur", "mrpm-uc": "MRPM-uc",
+          "mrpm-u": "MRPM-u", "assign": "`assign` (scripted)", "greedy": "`greedy` (scripted)"}
 
 
-def design(run: Path) -> str | None:
-    """The learner recipe of a learned run, from its config.yaml."""
-    cfg = yaml.safe_load((run / "config.yaml").read_text())
-    if "train" not in cfg or cfg["train"].get("method") == "de":
-        return None
-    m, net, t = cfg["maddpg"], cfg["net"], cfg["train"]
-    return (f"{net.get('encoder', 'mlp')} encoder, batch {m['batch_size']}, "
-            f"{m['updates_per_generation']} updates and {m['episodes_per_generation']} x_PG "
-            f"episodes per generation, K {t['episodes_per_team']}")
+def key(row: dict) -> str:
+    """The table row a run belongs to: its method, or mrpm-VARIANT for another reward."""
+    if row["method"] == "mrpm" and row["variant"] != "full":
+        return f"mrpm-{row['variant']}"
+    return row["method"]
 
 
 def rows() -> list[dict]:
-    out = []
-    for result_file in sorted(ROOT.glob("results/*/runs/*/result.json")):
-        run = result_file.parent
-        r = json.loads(result_file.read_text())
-        job, ev, train = r["job"], r["eval"], r.get("train")
-        out.append({
-            "case": job["case"], "method": job["method"], "variant": job["variant"],
-            "seed": job["seed"] if train else None, "run": str(run.relative_to(ROOT)),
-            "episodes": ev["episodes"], "eval_seed": ev["seed"], "successes": ev["successes"],
-            "success_rate": ev["success_rate"], "ci_low": ev["ci_low"], "ci_high": ev["ci_high"],
-            "train_minutes": round(train["wall_time"] / 60, 1) if train else None,
-            "env_steps": train["env_steps"] if train else None,
-            "grad_updates": train["grad_updates"] if train else None,
-            "design": design(run) if train else None})
+    out, seen = [], set()
+    for sweep in SWEEPS:
+        for result_file in sorted((ROOT / sweep).glob("runs/*/result.json")):
+            r = json.loads(result_file.read_text())
+            job, ev, train = r["job"], r["eval"], r.get("train")
+            ident = (job["case"], job["method"], job["variant"], job["seed"] if train else None)
+            if ident in seen:  # the ablation's full-reward runs are the compare sweep's
+                continue
+            seen.add(ident)
+            out.append({
+                "case": job["case"], "method": job["method"], "variant": job["variant"],
+                "seed": ident[3], "run": str(result_file.parent.relative_to(ROOT)),
+                "episodes": ev["episodes"], "eval_seed": ev["seed"],
+                "successes": ev["successes"], "success_rate": ev["success_rate"],
+                "ci_low": ev["ci_low"], "ci_high": ev["ci_high"],
+                "train_minutes": round(train["wall_time"] / 60, 1) if train else None,
+                "env_steps": train["env_steps"] if train else None,
+                "grad_updates": train["grad_updates"] if train else None})
+    return out
+
+
+def summary(table_rows: list[dict], case: str, name: str) -> str:
+    """'mean ± std % (pooled 95 % CI)' over the seeds of one table cell, '' if none."""
+    group = [r for r in table_rows if r["case"] == case and key(r) == name]
+    if not group:
+        return ""
+    sr = 100 * np.array([r["success_rate"] for r in group])
+    low, high = wilson_interval(sum(r["successes"] for r in group),
+                                sum(r["episodes"] for r in group))
+    if group[0]["seed"] is None:  # scripted: one evaluation
+        return f"{sr[0]:.2f} % ({100 * low:.2f}-{100 * high:.2f})"
+    std = f" ± {sr.std(ddof=1):.2f}" if len(sr) > 1 else ""
+    seeds = "" if len(sr) == 3 else f", {len(sr)} seed{'s' * (len(sr) > 1)}"
+    return f"{sr.mean():.2f}{std} % ({100 * low:.2f}-{100 * high:.2f}{seeds})"
+
+
+def markdown(table: dict) -> str:
+    cases = list(table["paper"])
+    head = "| method | " + " | ".join(f"{c}, ours | {c}, paper" for c in cases) + " |\n"
+    head += "|---|" + "---|---|" * len(cases) + "\n"
+    body = ""
+    for name in ORDER:
+        cells = []
+        for case in cases:
+            paper = table["paper"][case].get(name)
+            cells += [summary(table["rows"], case, name),
+                      "" if paper is None else f"{100 * paper:.2f} %"]
+        if any(cells[::2]):
+            body += f"| {LABELS[name]} | " + " | ".join(cells) + " |\n"
+    return head + body
+
+
+def seeds_markdown(table: dict) -> str:
+    """Every learned run: its SR with its own interval, training minutes and counts."""
+    out = ("| case | method | seed | SR (95 % CI) | train min | env steps | grad updates |\n"
+           "|---|---|---|---|---|---|---|\n")
+    for r in sorted((r for r in table["rows"] if r["seed"] is not None),
+                    key=lambda r: (r["case"], ORDER.index(key(r)), r["seed"])):
+        out += (f"| {r['case']} | {LABELS[key(r)]} | {r['seed']} | "
+                f"{100 * r['success_rate']:.2f} % ({100 * r['ci_low']:.2f}-"
+                f"{100 * r['ci_high']:.2f}) | {r['train_minutes']} | {r['env_steps']:,} | "
+                f"{r['grad_updates']:,} |\n")
     return out
 
 
 def main() -> None:
     table = {"rows": rows(), "paper": PAPER}
     (ROOT / "results" / "table4.json").write_text(json.dumps(table, indent=1) + "\n")
+    print(markdown(table))
+    print(seeds_markdown(table))
     print(f"{len(table['rows'])} rows written to results/table4.json")
 
 

@@ -30,18 +30,37 @@ def test_committed_run_loads_and_its_result_is_consistent(run):
         assert callable(policy)
 
 
+FIELDS = {"case", "method", "variant", "seed", "run", "episodes", "eval_seed", "successes",
+          "success_rate", "ci_low", "ci_high", "train_minutes", "env_steps", "grad_updates"}
+TABLE4_SWEEPS = ("compare-55min", "ablate-55min")
+
+
+def identity(result: dict) -> tuple:
+    job = result["job"]
+    return job["case"], job["method"], job["variant"], job["seed"] if "train" in result else None
+
+
 def test_table4_rows_agree_with_their_run_folders():
     table = json.loads((RESULTS / "table4.json").read_text())
     assert table["rows"] and set(table["paper"]) == {"2v3", "3v5"}
     root = RESULTS.parent
     listed = set()
     for row in table["rows"]:
+        assert set(row) == FIELDS, row
         run = root / row["run"]
         assert not Path(row["run"]).is_absolute() and run.is_dir(), row["run"]
         result = json.loads((run / "result.json").read_text())
-        ev = result["eval"]
-        for key in ("episodes", "successes", "success_rate", "ci_low", "ci_high"):
-            assert row[key] == ev[key], (row["run"], key)
-        assert row["case"] == result["job"]["case"] and row["method"] == result["job"]["method"]
-        listed.add(run)
-    assert listed == set(RUNS)  # every committed run is in the table
+        ev, train = result["eval"], result.get("train")
+        for field in ("episodes", "successes", "success_rate", "ci_low", "ci_high"):
+            assert row[field] == ev[field], (row["run"], field)
+        assert row["eval_seed"] == ev["seed"]
+        assert (row["case"], row["method"], row["variant"], row["seed"]) == identity(result)
+        if train:
+            assert (row["env_steps"], row["grad_updates"]) == (train["env_steps"], train["grad_updates"])
+            assert row["train_minutes"] == round(train["wall_time"] / 60, 1)
+        listed.add(identity(result))
+    # every run of the Table 4 sweeps is a row (the ablation's full-reward runs are copies
+    # of the compare sweep's MRPM runs, so one row stands for both)
+    for sweep in TABLE4_SWEEPS:
+        for result_file in (RESULTS / sweep).glob("runs/*/result.json"):
+            assert identity(json.loads(result_file.read_text())) in listed, result_file

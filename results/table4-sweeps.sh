@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Every command behind results/table4.json, results/transfer-2v3/ and docs/results.md, in
+# the order they were run. Every step is resumable: run this script again after any
+# interruption; finished evaluations are kept, and each sweep reuses its finished jobs and
+# resumes the others from their last checkpoint.
+#
+#   nohup results/table4-sweeps.sh > runs/table4-sweeps.log 2>&1 &
+#
+# Two processes at a time, one torch thread each (the 2-core machine the results were made on).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# evaluate OUT.json ARGS...: one held-out evaluation, its --json summary kept in OUT.json
+evaluate() {
+    local out=$1; shift
+    [ -s "$out" ] && return 0
+    mkdir -p "$(dirname "$out")"
+    mrpm evaluate "$@" --episodes 100000 --threads 1 --json -q > "$out.part" && mv "$out.part" "$out"
+}
+export -f evaluate
+
+# 1. Beyond the paper: the entity-encoder team trained on 2v3 plays other team sizes, with
+#    `assign` beside it; and a committed MRPM run re-evaluated (it must give its count).
+team=results/scaling-2v3-entity/runs/2v3-mrpm-full-s0
+t=results/transfer-2v3
+printf '%s\n' \
+    "$t/entity-3v5.json $team --case 3v5 --out $t/entity-3v5" \
+    "$t/entity-3v3.json $team --case 3v3 --out $t/entity-3v3" \
+    "$t/entity-2v4.json $team --case 2v4 --out $t/entity-2v4" \
+    "$t/assign-3v3.json --baseline assign --case 3v3 --out $t/assign-3v3" \
+    "$t/assign-2v4.json --baseline assign --case 2v4 --out $t/assign-2v4" \
+    "runs/reevaluate-2v3-mrpm-full-s0.json results/compare-55min/runs/2v3-mrpm-full-s0" \
+    | xargs -P 2 -L 1 bash -c 'evaluate "$@"' _
+python - <<'EOF'
+import json
+a = json.load(open("runs/reevaluate-2v3-mrpm-full-s0.json"))["successes"]
+b = json.load(open("results/compare-55min/runs/2v3-mrpm-full-s0/result.json"))["eval"]["successes"]
+print(f"re-evaluated 2v3-mrpm-full-s0: {a} successes, committed {b}: "
+      + ("the same" if a == b else "DIFFERENT"))
+EOF
+
+common=(--case 2v3 --case 3v5 --seeds 3 --jobs 2 --threads 1 -q)
+# 2. MRPM's three seeds first: they decide whether the scaling targets hold.
+mrpm compare --methods mrpm,assign "${common[@]}" --out results/compare-55min
+# 3. Table 4: every method, three seeds each.
+mrpm compare --methods mrpm,mrpm-we,maddpg,de,mappo,ippo,assign,greedy "${common[@]}" \
+    --out results/compare-55min
+# 4. The reward ablation; its full-reward runs are MRPM's from step 3, gathered.
+mkdir -p results/ablate-55min/runs
+[ -e results/ablate-55min/sweep.yaml ] || echo "command: ablate" > results/ablate-55min/sweep.yaml
+for case in 2v3 3v5; do
+    for seed in 0 1 2; do
+        run=$case-mrpm-full-s$seed
+        [ -e "results/ablate-55min/runs/$run" ] ||
+            cp -r "results/compare-55min/runs/$run" "results/ablate-55min/runs/$run"
+    done
+done
+mrpm ablate --rewards u,ur,uc,full "${common[@]}" --out results/ablate-55min
