@@ -19,6 +19,14 @@ evaluate() {
 }
 export -f evaluate
 
+# prune SWEEP: a finished run needs only best_team.pt and its records, not its checkpoints
+# (replay buffers of 1.4-3 GB): drop those, or three seeds of every method fill the disk
+prune() {
+    for run in "$1"/runs/*/; do
+        if [ -e "$run/result.json" ]; then rm -rf "$run/checkpoints"; fi
+    done
+}
+
 # 1. Beyond the paper: the entity-encoder team trained on 2v3 plays other team sizes, with
 #    `assign` beside it; and a committed MRPM run re-evaluated (it must give its count).
 team=results/scaling-2v3-entity/runs/2v3-mrpm-full-s0
@@ -42,9 +50,11 @@ EOF
 common=(--case 2v3 --case 3v5 --seeds 3 --jobs 2 --threads 1 -q)
 # 2. MRPM's three seeds first: they decide whether the scaling targets hold.
 mrpm compare --methods mrpm,assign "${common[@]}" --out results/compare-55min
+prune results/compare-55min
 # 3. Table 4: every method, three seeds each.
 mrpm compare --methods mrpm,mrpm-we,maddpg,de,mappo,ippo,assign,greedy "${common[@]}" \
     --out results/compare-55min
+prune results/compare-55min
 # 4. The reward ablation; its full-reward runs are MRPM's from step 3, gathered.
 mkdir -p results/ablate-55min/runs
 [ -e results/ablate-55min/sweep.yaml ] || echo "command: ablate" > results/ablate-55min/sweep.yaml
@@ -56,3 +66,4 @@ for case in 2v3 3v5; do
     done
 done
 mrpm ablate --rewards u,ur,uc,full "${common[@]}" --out results/ablate-55min
+prune results/ablate-55min

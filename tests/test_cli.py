@@ -127,7 +127,7 @@ def test_wilson_interval_edges():
     assert low == pytest.approx(0.4038, abs=1e-4) and high == pytest.approx(0.5962, abs=1e-4)
 
 
-COMMITTED_RUN = "results/compare-2v3/runs/2v3-mrpm-full-s0"
+COMMITTED_RUN = "results/compare-55min/runs/2v3-mrpm-full-s0"
 
 
 def test_diagnose_failures_of_a_committed_run_beside_a_baseline(capsys, monkeypatch):

@@ -1,4 +1,0 @@
-kind: train
-mrpm_version: 0.1.0
-git_sha: 288726ed51814a92b5353b958238001157806d48
-created: '2026-12-14T01:05:00+00:00'

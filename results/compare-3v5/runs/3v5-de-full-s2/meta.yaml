@@ -1,4 +1,0 @@
-kind: train
-mrpm_version: 0.1.0
-git_sha: b580c38d6b089a7111b76d20a454368955391393
-created: '2026-12-15T13:31:21+00:00'
