@@ -64,3 +64,16 @@ def test_table4_rows_agree_with_their_run_folders():
     for sweep in TABLE4_SWEEPS:
         for result_file in (RESULTS / sweep).glob("runs/*/result.json"):
             assert identity(json.loads(result_file.read_text())) in listed, result_file
+
+
+TRANSFER = sorted((RESULTS / "transfer-2v3").glob("*.json"))
+
+
+@pytest.mark.parametrize("summary", TRANSFER, ids=[s.stem for s in TRANSFER])
+def test_transfer_summaries_agree_with_their_evaluation_folders(summary):
+    report = json.loads(summary.read_text())
+    folder = summary.with_suffix("")  # entity-3v5.json: the evaluation folder entity-3v5/
+    cfg = load_run_config(folder)
+    assert report["case"] == f"{cfg.scene.n_def}v{cfg.scene.n_int}" == summary.stem.split("-")[-1]
+    assert (report["episodes"], report["seed"]) == (cfg.eval.episodes, cfg.eval.seed) == (100000, 0)
+    assert report["successes"] == round(report["success_rate"] * report["episodes"])
