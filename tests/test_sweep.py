@@ -125,6 +125,32 @@ def test_killed_sweep_resumes(tmp_path):
     assert (out / "curves-2v3.png").stat().st_size > 0
 
 
+def test_sigterm_stops_a_pool_sweep_with_every_running_job_checkpointed(tmp_path):
+    """SIGTERM to the sweep alone: it starts no further job, its two workers end their
+    generation and checkpoint, and it exits 143 with one line; no job is marked done."""
+    from mrpm_cli.runs.checkpoint import list_checkpoints
+
+    out = tmp_path / "sweep"
+    args = [sys.executable, "-m", "mrpm_cli", "compare", "--preset", "smoke", "--methods",
+            "mrpm,maddpg,de", "--seeds", "1", "--jobs", "2", "--threads", "1", "-q",
+            "--set", "train.generations=100000", "--set", "train.checkpoint_every=100000",
+            "--out", str(out)]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    runs = [out / "runs" / f"2v3-{m}-full-s0" for m in ("mrpm", "maddpg")]
+    deadline = time.time() + 180
+    while not all((r / "metrics.h5").exists() for r in runs) and proc.poll() is None \
+            and time.time() < deadline:
+        time.sleep(0.1)
+    proc.terminate()
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 143, err
+    assert err == ("mrpm: stopped (SIGTERM); the running jobs checkpointed: run the same "
+                   "command again to go on\n")
+    for run in runs:
+        assert len(list_checkpoints(run)) == 1 and not (run / "result.json").exists(), run
+    assert not (out / "runs" / "2v3-de-full-s0").exists()  # the third job never started
+
+
 def test_shards_then_gather(tmp_path, capsys):
     """Two shards (as two SLURM array tasks would) run one job each; the sweep run once
     more without --shard only gathers them into the table."""

@@ -96,6 +96,39 @@ def test_sigkill_then_resume_keeps_every_generation_once(tmp_path):
     assert gens == list(range(6))
 
 
+def _wait_for(path, proc, seconds=120):
+    deadline = time.time() + seconds
+    while not path.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.1)
+    assert path.exists(), f"{path} never appeared"
+
+
+def test_sigterm_stops_after_its_generation_with_a_checkpoint(tmp_path):
+    """SIGTERM: the generation under way ends, a checkpoint is written (none would be
+    otherwise: checkpoint_every is far off), exit 143 with one line; the run resumes with
+    every generation once."""
+    from mrpm_cli.runs.checkpoint import checkpoint_generation, list_checkpoints
+
+    run = tmp_path / "stopped"
+    cmd = [sys.executable, "-m", "mrpm_cli", "train", "--preset", "smoke", "-q",
+           "--generations", "1000", "--set", "train.checkpoint_every=1000", "--out", str(run)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    _wait_for(run / "metrics.h5", proc)  # written at generation 2 (the first test)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert err.startswith("mrpm: stopped (SIGTERM) after generation ") and err.count("\n") == 1
+    stopped_at = checkpoint_generation(list_checkpoints(run)[-1])
+    assert stopped_at >= 2 and f"generation {stopped_at}," in err
+    gens = read_table(run / "metrics.h5")[0]["generation"].tolist()
+    assert gens == list(range(stopped_at))
+    resumed = subprocess.run([sys.executable, "-m", "mrpm_cli", "train", "--resume", str(run),
+                              "-q", "--generations", str(stopped_at + 2)],
+                             capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert read_table(run / "metrics.h5")[0]["generation"].tolist() == list(range(stopped_at + 2))
+
+
 def test_existing_run_folder_is_not_overwritten(tmp_path, capsys):
     run = tmp_path / "run"
     assert train(["--generations", "1", "--out", str(run)], capsys)[0] == 0

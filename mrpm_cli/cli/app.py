@@ -64,12 +64,19 @@ def _out_of_memory(exc: BaseException) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: user errors print one line on stderr and exit 2; Ctrl-C exits 130."""
+    """Entry point: user errors print one line on stderr and exit 2; Ctrl-C exits 130,
+    SIGTERM 143 (training stops at the end of its generation, checkpointed)."""
+    from ..stopping import EXIT_CODE, Stopped, stop_on_sigterm
+
+    stop_on_sigterm()
     try:
         return _main(argv)
     except KeyboardInterrupt:
         print("mrpm: aborted", file=sys.stderr)
         return 130
+    except Stopped as exc:
+        print(f"mrpm: {exc}", file=sys.stderr)
+        return EXIT_CODE
 
 
 def _main(argv: list[str] | None) -> int:

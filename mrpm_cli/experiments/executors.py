@@ -10,7 +10,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Iterator
 
@@ -46,11 +46,29 @@ def run_local(jobs: list[Job], sweep_dir: Path, workers: int, device: str,
             yield job, _safe_run(job, str(sweep_dir), device, threads)
         return
     context = multiprocessing.get_context("spawn")  # no forked torch thread pools
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = {pool.submit(_safe_run, job, str(sweep_dir), device, threads): job
-                   for job in jobs}
-        for future in as_completed(futures):
-            yield futures[future], future.result()
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    waiting, running = iter(jobs), {}
+
+    def start_next() -> None:  # one job per worker, none queued: a stop starts no other
+        job = next(waiting, None)
+        if job is not None:
+            running[pool.submit(_safe_run, job, str(sweep_dir), device, threads)] = job
+
+    try:
+        for _ in range(workers):
+            start_next()
+        while running:
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                job = running.pop(future)
+                start_next()
+                yield job, future.result()
+    except BaseException:  # SIGTERM, Ctrl-C, or the caller stopped early: start no more jobs
+        for worker in multiprocessing.active_children():
+            worker.terminate()  # SIGTERM: a training job stops after its generation, checkpointed
+        pool.shutdown(wait=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def run_ray(jobs: list[Job], sweep_dir: Path, address: str | None, device: str

@@ -15,6 +15,7 @@ import yaml
 from ..config import ConfigError
 from ..errors import echo
 from ..progress import progress_bar, stderr
+from ..stopping import Stopped
 from ..runs.folder import SWEEP, claim_folder, json_text, shown_path, write_text_atomic
 from .executors import run_jobs
 from .jobs import Job, job_folder
@@ -33,8 +34,12 @@ def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: s
     with claim_folder(sweep_dir, "sweep", keep=lambda: _holds_jobs(sweep_dir)):
         check_sweep_command(sweep_dir, spec["command"])
         write_text_atomic(sweep_dir / SWEEP, yaml.safe_dump(spec, sort_keys=False))
-        return _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet,
-                    tables, threads)
+        try:
+            return _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet,
+                        tables, threads)
+        except Stopped:
+            raise Stopped("stopped (SIGTERM); the running jobs checkpointed: run the same "
+                          "command again to go on") from None
 
 
 def _holds_jobs(sweep_dir: Path) -> bool:

@@ -27,6 +27,7 @@ from ..learners.onpolicy import make_trainer
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
 from ..progress import bars_enabled, progress_bar, stderr
+from ..stopping import Stopped, deferred_stop
 from .checkpoint import (CheckpointError, checkpoint_generation, list_checkpoints,
                          load_checkpoint, save_checkpoint)
 from .folder import claim_folder, folder_kind, shown_path, write_records, write_text_atomic
@@ -177,9 +178,9 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
         _write_best(run_dir, trainer)
 
     label = f"{cfg.train.method} {cfg.reward.variant} {cfg.scene.case}"
-    with progress_bar(label, t.generations, quiet) as bar:
+    with progress_bar(label, t.generations, quiet) as bar, deferred_stop() as stop:
         bar.advance(trainer.generation)
-        while not done():
+        while not done() and not stop.requested:
             row = trainer.step()
             log.append(row)
             g = trainer.generation
@@ -197,6 +198,9 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
             if g % t.checkpoint_every == 0:
                 checkpoint()
     checkpoint()
+    if stop.requested:
+        raise Stopped(f"stopped (SIGTERM) after generation {trainer.generation}, checkpointed: "
+                      f"continue with --resume {echo(shown_path(run_dir))}")
     return {"run": shown_path(run_dir), "method": cfg.train.method, "variant": cfg.reward.variant,
             "case": cfg.scene.case, "generations": trainer.generation,
             "env_steps": trainer.env_steps, "grad_updates": trainer.grad_updates,
