@@ -152,17 +152,29 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
 
 
 def _group_curve(runs, column: str, x: str, window: int | None):
-    """x, mean and std over a group's runs, truncated to the shortest, tested rows only for
-    columns with NaN rows; None when no row has a value."""
-    n = min(len(cols[column]) for cols, _ in runs)
-    ys = np.stack([np.asarray(cols[column][:n], dtype=float) for cols, _ in runs])
-    xs = np.stack([np.asarray(cols[x][:n], dtype=float) for cols, _ in runs])
-    xs = xs + 1 if x == "generation" else xs  # generations completed at each row
-    xs = xs / 60 if x == "wall_time" else xs  # minutes
-    keep = np.isfinite(ys).any(0)
-    if not keep.any():
-        return None
-    ys, xv = ys[:, keep], xs[:, keep].mean(0)
+    """x, mean and std over a group's runs; None when no row has a value. Against
+    generations the runs are cut to the shortest; against env steps or wall time each run
+    (its rows with a value) is interpolated onto the x range that every run covers, so a
+    run that played fewer generations in the same minutes does not cut the others short."""
+    if x == "generation":
+        n = min(len(cols[column]) for cols, _ in runs)
+        ys = np.stack([np.asarray(cols[column][:n], dtype=float) for cols, _ in runs])
+        keep = np.isfinite(ys).any(0)
+        if not keep.any():
+            return None
+        ys, xv = ys[:, keep], np.arange(1, n + 1, dtype=float)[keep]  # generations completed
+    else:
+        valued = []
+        for cols, _ in runs:
+            xr, yr = np.asarray(cols[x], dtype=float), np.asarray(cols[column], dtype=float)
+            if np.isfinite(yr).any():
+                valued.append((xr[np.isfinite(yr)], yr[np.isfinite(yr)]))
+        if not valued:
+            return None
+        lo, hi = max(xr[0] for xr, _ in valued), min(xr[-1] for xr, _ in valued)
+        xv = np.linspace(lo, hi, max(len(xr) for xr, _ in valued)) if hi > lo else valued[0][0]
+        ys = np.stack([np.interp(xv, xr, yr) for xr, yr in valued])
+        xv = xv / 60 if x == "wall_time" else xv  # minutes
     with np.errstate(invalid="ignore"):
         mean, std = np.nanmean(ys, 0), np.nanstd(ys, 0)
     w = max(1, len(mean) // 50) if window is None else window

@@ -4,11 +4,14 @@ cases:
 - 3v5
 rows:
 - mrpm
+- mrpm-we
 - maddpg
+- de
 - mappo
 - ippo
 - assign
-seeds: 1
+- greedy
+seeds: 3
 first_seed: 0
 preset: null
 overrides: []
