@@ -167,8 +167,9 @@ def _group_curve(runs, column: str, x: str, window: int | None):
         valued = []
         for cols, _ in runs:
             xr, yr = np.asarray(cols[x], dtype=float), np.asarray(cols[column], dtype=float)
-            if np.isfinite(yr).any():
-                valued.append((xr[np.isfinite(yr)], yr[np.isfinite(yr)]))
+            has = np.isfinite(yr)
+            if has.any():
+                valued.append((xr[has], yr[has]))
         if not valued:
             return None
         lo, hi = max(xr[0] for xr, _ in valued), min(xr[-1] for xr, _ in valued)
