@@ -1,6 +1,10 @@
-"""Write results/table4.json from the Table 4 sweeps, and print its tables as markdown.
+"""Write results/table4.json from the Table 4 sweeps, and its tables into the docs.
 
     python results/table4.py
+
+The tables go between the markers ``<!-- table4.py: NAME -->`` and ``<!-- /table4.py -->``
+in docs/results.md (``methods``, ``seeds``) and README.md (``readme``), so the docs always
+show what table4.json holds; ``tests/test_results.py`` checks that they do.
 
 The sweeps are ``results/compare-55min`` (methods) and ``results/ablate-55min`` (reward
 variants; its ``full`` runs are copies of the compare sweep's MRPM runs and appear once).
@@ -93,6 +97,22 @@ def markdown(table: dict) -> str:
     return head + body
 
 
+def readme_markdown(table: dict) -> str:
+    """The README's short table: mean ± std per cell, no intervals."""
+    cases = list(table["paper"])
+    out = "| method | " + " | ".join(f"{c} | {c}, paper" for c in cases) + " |\n"
+    out += "|---|" + "---|---|" * len(cases) + "\n"
+    for name in ORDER:
+        cells = []
+        for case in cases:
+            paper = table["paper"][case].get(name)
+            cells += [summary(table["rows"], case, name).split(" (")[0],
+                      "" if paper is None else f"{100 * paper:.2f} %"]
+        if any(cells[::2]):
+            out += f"| {LABELS[name]} | " + " | ".join(cells) + " |\n"
+    return out
+
+
 def seeds_markdown(table: dict) -> str:
     """Every learned run: its SR with its own interval, training minutes and counts."""
     out = ("| case | method | seed | SR (95 % CI) | train min | env steps | grad updates |\n"
@@ -106,12 +126,39 @@ def seeds_markdown(table: dict) -> str:
     return out
 
 
+# Where each generated table goes: (file, marker name, the function that writes it)
+BLOCKS = (("docs/results.md", "methods", markdown), ("docs/results.md", "seeds", seeds_markdown),
+          ("README.md", "readme", readme_markdown))
+END = "<!-- /table4.py -->"
+
+
+def splice(text: str, name: str, block: str) -> str:
+    """text with the lines between marker NAME and the next END replaced by block."""
+    start = f"<!-- table4.py: {name} -->"
+    head, found, rest = text.partition(start + "\n")
+    if not found or END not in rest:
+        raise SystemExit(f"table4.py: no '{start}' ... '{END}' block to fill")
+    return head + start + "\n" + block + rest[rest.index(END):]
+
+
+def block(text: str, name: str) -> str:
+    """The lines between marker NAME and the next END (what splice replaces)."""
+    rest = text.partition(f"<!-- table4.py: {name} -->\n")[2]
+    return rest[:rest.index(END)] if END in rest else ""
+
+
+def write_docs(table: dict) -> None:
+    for file, name, write in BLOCKS:
+        path = ROOT / file
+        path.write_text(splice(path.read_text(), name, write(table)))
+
+
 def main() -> None:
     table = {"rows": rows(), "paper": PAPER}
     (ROOT / "results" / "table4.json").write_text(json.dumps(table, indent=1) + "\n")
-    print(markdown(table))
-    print(seeds_markdown(table))
-    print(f"{len(table['rows'])} rows written to results/table4.json")
+    write_docs(table)
+    print(f"{len(table['rows'])} rows written to results/table4.json; tables in "
+          + ", ".join(dict.fromkeys(f for f, _, _ in BLOCKS)))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """The committed results (results/): every run folder loads as mrpm evaluate would load it."""
 
+import importlib.util
 import json
 from pathlib import Path
 
@@ -64,6 +65,16 @@ def test_table4_rows_agree_with_their_run_folders():
     for sweep in TABLE4_SWEEPS:
         for result_file in (RESULTS / sweep).glob("runs/*/result.json"):
             assert identity(json.loads(result_file.read_text())) in listed, result_file
+
+
+def test_the_docs_show_the_tables_of_table4_json():
+    """README.md and docs/results.md hold exactly the tables table4.py makes of table4.json."""
+    spec = importlib.util.spec_from_file_location("table4", RESULTS / "table4.py")
+    table4 = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table4)
+    table = json.loads((RESULTS / "table4.json").read_text())
+    for file, name, write in table4.BLOCKS:
+        assert table4.block((RESULTS.parent / file).read_text(), name) == write(table), (file, name)
 
 
 TRANSFER = sorted((RESULTS / "transfer-2v3").glob("*.json"))
