@@ -89,7 +89,7 @@ ppo:
   share_actor: true
   value_norm: true
 train:
-  method: mappo
+  method: mrpm-we
   generations: 100000
   max_env_steps: 0
   max_minutes: 55.0
@@ -101,7 +101,7 @@ train:
   test_episodes: 100
   checkpoint_every: 50
   keep_checkpoints: 2
-  seed: 0
+  seed: 2
 eval:
   episodes: 100000
   batch_size: 8192
