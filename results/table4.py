@@ -81,39 +81,25 @@ def summary(table_rows: list[dict], case: str, name: str) -> str:
     return f"{sr.mean():.2f}{std} % ({100 * low:.2f}-{100 * high:.2f}{seeds})"
 
 
-def markdown(table: dict) -> str:
+def methods_table(table: dict, short: bool = False) -> str:
+    """One row per method, ours beside the paper's per case; short: no intervals (README)."""
     cases = list(table["paper"])
-    head = "| method | " + " | ".join(f"{c}, ours | {c}, paper" for c in cases) + " |\n"
-    head += "|---|" + "---|---|" * len(cases) + "\n"
-    body = ""
-    for name in ORDER:
-        cells = []
-        for case in cases:
-            paper = table["paper"][case].get(name)
-            cells += [summary(table["rows"], case, name),
-                      "" if paper is None else f"{100 * paper:.2f} %"]
-        if any(cells[::2]):
-            body += f"| {LABELS[name]} | " + " | ".join(cells) + " |\n"
-    return head + body
-
-
-def readme_markdown(table: dict) -> str:
-    """The README's short table: mean ± std per cell, no intervals."""
-    cases = list(table["paper"])
-    out = "| method | " + " | ".join(f"{c} | {c}, paper" for c in cases) + " |\n"
+    ours = "" if short else ", ours"
+    out = "| method | " + " | ".join(f"{c}{ours} | {c}, paper" for c in cases) + " |\n"
     out += "|---|" + "---|---|" * len(cases) + "\n"
     for name in ORDER:
         cells = []
         for case in cases:
             paper = table["paper"][case].get(name)
-            cells += [summary(table["rows"], case, name).split(" (")[0],
+            cell = summary(table["rows"], case, name)
+            cells += [cell.split(" (")[0] if short else cell,
                       "" if paper is None else f"{100 * paper:.2f} %"]
         if any(cells[::2]):
             out += f"| {LABELS[name]} | " + " | ".join(cells) + " |\n"
     return out
 
 
-def seeds_markdown(table: dict) -> str:
+def seeds_table(table: dict) -> str:
     """Every learned run: its SR with its own interval, training minutes and counts."""
     out = ("| case | method | seed | SR (95 % CI) | train min | env steps | grad updates |\n"
            "|---|---|---|---|---|---|---|\n")
@@ -127,8 +113,9 @@ def seeds_markdown(table: dict) -> str:
 
 
 # Where each generated table goes: (file, marker name, the function that writes it)
-BLOCKS = (("docs/results.md", "methods", markdown), ("docs/results.md", "seeds", seeds_markdown),
-          ("README.md", "readme", readme_markdown))
+BLOCKS = (("docs/results.md", "methods", methods_table),
+          ("docs/results.md", "seeds", seeds_table),
+          ("README.md", "readme", lambda table: methods_table(table, short=True)))
 END = "<!-- /table4.py -->"
 
 
