@@ -66,19 +66,23 @@ def rows() -> list[dict]:
     return out
 
 
-def summary(table_rows: list[dict], case: str, name: str) -> str:
-    """'mean ± std % (pooled 95 % CI)' over the seeds of one table cell, '' if none."""
+def summary(table_rows: list[dict], case: str, name: str, interval: bool = True) -> str:
+    """'mean ± std % (pooled 95 % CI, seeds if not 3)' over the seeds of one table cell,
+    '' if none; interval False leaves the CI out."""
     group = [r for r in table_rows if r["case"] == case and key(r) == name]
     if not group:
         return ""
     sr = 100 * np.array([r["success_rate"] for r in group])
     low, high = wilson_interval(sum(r["successes"] for r in group),
                                 sum(r["episodes"] for r in group))
+    notes = [f"{100 * low:.2f}-{100 * high:.2f}"] if interval else []
     if group[0]["seed"] is None:  # scripted: one evaluation
-        return f"{sr[0]:.2f} % ({100 * low:.2f}-{100 * high:.2f})"
-    std = f" ± {sr.std(ddof=1):.2f}" if len(sr) > 1 else ""
-    seeds = "" if len(sr) == 3 else f", {len(sr)} seed{'s' * (len(sr) > 1)}"
-    return f"{sr.mean():.2f}{std} % ({100 * low:.2f}-{100 * high:.2f}{seeds})"
+        mean = f"{sr[0]:.2f} %"
+    else:
+        mean = f"{sr.mean():.2f}" + (f" ± {sr.std(ddof=1):.2f}" if len(sr) > 1 else "") + " %"
+        if len(sr) != 3:
+            notes.append(f"{len(sr)} seed{'s' * (len(sr) > 1)}")
+    return mean + (f" ({', '.join(notes)})" if notes else "")
 
 
 def methods_table(table: dict, short: bool = False) -> str:
@@ -91,8 +95,7 @@ def methods_table(table: dict, short: bool = False) -> str:
         cells = []
         for case in cases:
             paper = table["paper"][case].get(name)
-            cell = summary(table["rows"], case, name)
-            cells += [cell.split(" (")[0] if short else cell,
+            cells += [summary(table["rows"], case, name, interval=not short),
                       "" if paper is None else f"{100 * paper:.2f} %"]
         if any(cells[::2]):
             out += f"| {LABELS[name]} | " + " | ".join(cells) + " |\n"
