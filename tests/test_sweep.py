@@ -151,6 +151,29 @@ def test_sigterm_stops_a_pool_sweep_with_every_running_job_checkpointed(tmp_path
     assert not (out / "runs" / "2v3-de-full-s0").exists()  # the third job never started
 
 
+def test_sigterm_stops_a_pool_sweep_while_one_worker_is_idle(tmp_path):
+    """One worker has finished its job and waits for none: SIGTERM still ends the sweep
+    (an idle worker killed by it used to break the pool and hang the sweep)."""
+    from mrpm_cli.runs.checkpoint import list_checkpoints
+
+    out = tmp_path / "sweep"
+    args = [sys.executable, "-m", "mrpm_cli", "compare", "--preset", "smoke", "--methods",
+            "mrpm,assign", "--seeds", "1", "--jobs", "2", "--threads", "1", "-q",
+            "--set", "train.generations=100000", "--set", "train.checkpoint_every=100000",
+            "--out", str(out)]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    run, idle = out / "runs" / "2v3-mrpm-full-s0", out / "runs" / "2v3-assign"
+    deadline = time.time() + 180
+    while not ((run / "metrics.h5").exists() and (idle / "result.json").exists()) \
+            and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(1)  # the assign job's worker is back in the pool, idle
+    proc.terminate()
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert len(list_checkpoints(run)) == 1 and not (run / "result.json").exists()
+
+
 def test_shards_then_gather(tmp_path, capsys):
     """Two shards (as two SLURM array tasks would) run one job each; the sweep run once
     more without --shard only gathers them into the table."""

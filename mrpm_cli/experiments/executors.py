@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import Iterator
 
 from ..config import ConfigError
 from ..runs.folder import shown_path
+from ..stopping import stop_on_sigterm
 from .jobs import Job, finished_result, run_job
 
 EXECUTORS = ("local", "ray")
@@ -32,6 +34,21 @@ def _safe_run(job: Job, sweep_dir: str, device: str, threads: int,
                 "traceback": traceback.format_exc(limit=5)}
 
 
+def _ignore_sigterm() -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def _pool_run(*args) -> dict:
+    """A pool worker's job. SIGTERM stops the job under way (training at the end of its
+    generation, checkpointed); between jobs a worker ignores it. An idle worker killed by
+    SIGTERM would break the pool, and Python 3.11 then waits forever on the others."""
+    stop_on_sigterm()
+    try:
+        return _safe_run(*args)
+    finally:
+        _ignore_sigterm()
+
+
 def threads_per_job(jobs: int) -> int:
     return max(1, (os.cpu_count() or 1) // jobs)
 
@@ -46,13 +63,14 @@ def run_local(jobs: list[Job], sweep_dir: Path, workers: int, device: str,
             yield job, _safe_run(job, str(sweep_dir), device, threads)
         return
     context = multiprocessing.get_context("spawn")  # no forked torch thread pools
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=_ignore_sigterm)
     waiting, running = iter(jobs), {}
 
     def start_next() -> None:  # one job per worker, none queued: a stop starts no other
         job = next(waiting, None)
         if job is not None:
-            running[pool.submit(_safe_run, job, str(sweep_dir), device, threads)] = job
+            running[pool.submit(_pool_run, job, str(sweep_dir), device, threads)] = job
 
     try:
         for _ in range(workers):
@@ -65,7 +83,7 @@ def run_local(jobs: list[Job], sweep_dir: Path, workers: int, device: str,
                 yield job, future.result()
     except BaseException:  # SIGTERM, Ctrl-C, or the caller stopped early: start no more jobs
         for worker in multiprocessing.active_children():
-            worker.terminate()  # SIGTERM: a training job stops after its generation, checkpointed
+            worker.terminate()  # SIGTERM: a running job stops (training checkpointed), idle ones go on
         pool.shutdown(wait=True)
         raise
     pool.shutdown(wait=True)
