@@ -125,17 +125,22 @@ def test_killed_sweep_resumes(tmp_path):
     assert (out / "curves-2v3.png").stat().st_size > 0
 
 
+def _endless_compare_sweep(out, methods):
+    """A smoke compare sweep, two workers, whose training jobs never end by themselves."""
+    args = [sys.executable, "-m", "mrpm_cli", "compare", "--preset", "smoke", "--methods",
+            methods, "--seeds", "1", "--jobs", "2", "--threads", "1", "-q",
+            "--set", "train.generations=100000", "--set", "train.checkpoint_every=100000",
+            "--out", str(out)]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
 def test_sigterm_stops_a_pool_sweep_with_every_running_job_checkpointed(tmp_path):
     """SIGTERM to the sweep alone: it starts no further job, its two workers end their
     generation and checkpoint, and it exits 143 with one line; no job is marked done."""
     from mrpm_cli.runs.checkpoint import list_checkpoints
 
     out = tmp_path / "sweep"
-    args = [sys.executable, "-m", "mrpm_cli", "compare", "--preset", "smoke", "--methods",
-            "mrpm,maddpg,de", "--seeds", "1", "--jobs", "2", "--threads", "1", "-q",
-            "--set", "train.generations=100000", "--set", "train.checkpoint_every=100000",
-            "--out", str(out)]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = _endless_compare_sweep(out, "mrpm,maddpg,de")
     runs = [out / "runs" / f"2v3-{m}-full-s0" for m in ("mrpm", "maddpg")]
     deadline = time.time() + 180
     while not all((r / "metrics.h5").exists() for r in runs) and proc.poll() is None \
@@ -157,11 +162,7 @@ def test_sigterm_stops_a_pool_sweep_while_one_worker_is_idle(tmp_path):
     from mrpm_cli.runs.checkpoint import list_checkpoints
 
     out = tmp_path / "sweep"
-    args = [sys.executable, "-m", "mrpm_cli", "compare", "--preset", "smoke", "--methods",
-            "mrpm,assign", "--seeds", "1", "--jobs", "2", "--threads", "1", "-q",
-            "--set", "train.generations=100000", "--set", "train.checkpoint_every=100000",
-            "--out", str(out)]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = _endless_compare_sweep(out, "mrpm,assign")
     run, idle = out / "runs" / "2v3-mrpm-full-s0", out / "runs" / "2v3-assign"
     deadline = time.time() + 180
     while not ((run / "metrics.h5").exists() and (idle / "result.json").exists()) \
