@@ -55,15 +55,14 @@ prune results/compare-55min
 mrpm compare --methods mrpm,mrpm-we,maddpg,de,mappo,ippo,assign,greedy "${common[@]}" \
     --out results/compare-55min
 prune results/compare-55min
-# 4. The reward ablation; its full-reward runs are MRPM's from step 3, gathered.
-mkdir -p results/ablate-55min/runs
-[ -e results/ablate-55min/sweep.yaml ] || echo "command: ablate" > results/ablate-55min/sweep.yaml
-for case in 2v3 3v5; do
-    for seed in 0 1 2; do
-        run=$case-mrpm-full-s$seed
-        [ -e "results/ablate-55min/runs/$run" ] ||
-            cp -r "results/compare-55min/runs/$run" "results/ablate-55min/runs/$run"
-    done
+# 4. The reward ablation (u, ur, uc; the full reward's runs are MRPM's from step 3). Its
+#    budget is generations, not minutes: as many as the full-reward runs had in their 55
+#    minutes (their last test: 190, 210, 220 on 2v3, 160, 150, 150 on 3v5; the means,
+#    rounded to a test), so that a variant gets the full reward's compute on whatever
+#    machine it runs (machines here have differed by up to 2x in generations per minute).
+for spec in 2v3:210 3v5:150; do
+    case=${spec%:*} gens=${spec#*:}
+    mrpm ablate --case $case --rewards u,ur,uc --seeds 3 --jobs 2 --threads 1 -q \
+        --set train.generations=$gens --set train.max_minutes=0 --out results/ablate-$case-${gens}gen
+    prune results/ablate-$case-${gens}gen
 done
-mrpm ablate --rewards u,ur,uc,full "${common[@]}" --out results/ablate-55min
-prune results/ablate-55min

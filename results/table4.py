@@ -6,8 +6,9 @@ The tables go between the markers ``<!-- table4.py: NAME -->`` and ``<!-- /table
 in docs/results.md (``methods``, ``seeds``) and README.md (``readme``), so the docs always
 show what table4.json holds; ``tests/test_results.py`` checks that they do.
 
-The sweeps are ``results/compare-55min`` (methods) and ``results/ablate-55min`` (reward
-variants; its ``full`` runs are copies of the compare sweep's MRPM runs and appear once).
+The sweeps are ``results/compare-55min`` (methods) and ``results/ablate-2v3-210gen`` and
+``results/ablate-3v5-150gen`` (MRPM's other reward variants; the full reward's runs are
+the compare sweep's MRPM runs).
 Each row: case, method, variant, seed (null for a scripted defender), run (the committed
 folder, relative to the repository root), episodes, eval_seed, successes, success_rate,
 ci_low, ci_high, train_minutes, env_steps and grad_updates. ``paper`` holds the paper's
@@ -24,14 +25,15 @@ import numpy as np
 from mrpm_cli.evaluation import wilson_interval
 
 ROOT = Path(__file__).resolve().parent.parent
-SWEEPS = ("results/compare-55min", "results/ablate-55min")
+SWEEPS = ("results/compare-55min", "results/ablate-2v3-210gen", "results/ablate-3v5-150gen")
 PAPER = {"2v3": {"mrpm": 0.9702, "mrpm-we": 0.6831, "maddpg": 0.4336, "de": 0.0,
                  "mrpm-ur": 0.6074, "mrpm-uc": 0.1365, "mrpm-u": 0.0},
          "3v5": {"mrpm": 0.9127, "mrpm-we": 0.7226, "maddpg": 0.4049, "de": 0.0,
                  "mrpm-ur": 0.0321, "mrpm-uc": 0.0040, "mrpm-u": 0.0}}
 # Table rows: a learner's name, or MRPM with a reward variant (the ablation)
-ORDER = ("mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo", "mrpm-ur", "mrpm-uc", "mrpm-u",
-         "assign", "greedy")
+METHODS = ("mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo", "assign", "greedy")
+ABLATION = ("mrpm", "mrpm-ur", "mrpm-uc", "mrpm-u")
+ORDER = METHODS[:6] + ABLATION[1:] + METHODS[6:]
 LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
           "mappo": "MAPPO", "ippo": "IPPO", "mrpm-ur": "MRPM-ur", "mrpm-uc": "MRPM-uc",
           "mrpm-u": "MRPM-u", "assign": "`assign` (scripted)", "greedy": "`greedy` (scripted)"}
@@ -85,13 +87,14 @@ def summary(table_rows: list[dict], case: str, name: str, interval: bool = True)
     return mean + (f" ({', '.join(notes)})" if notes else "")
 
 
-def methods_table(table: dict, short: bool = False) -> str:
-    """One row per method, ours beside the paper's per case; short: no intervals (README)."""
+def methods_table(table: dict, short: bool = False, names: tuple[str, ...] = METHODS) -> str:
+    """One row per method (or reward variant), ours beside the paper's per case; short: no
+    intervals (README)."""
     cases = list(table["paper"])
     ours = "" if short else ", ours"
     out = "| method | " + " | ".join(f"{c}{ours} | {c}, paper" for c in cases) + " |\n"
     out += "|---|" + "---|---|" * len(cases) + "\n"
-    for name in ORDER:
+    for name in names:
         cells = []
         for case in cases:
             paper = table["paper"][case].get(name)
@@ -117,6 +120,7 @@ def seeds_table(table: dict) -> str:
 
 # Where each generated table goes: (file, marker name, the function that writes it)
 BLOCKS = (("docs/results.md", "methods", methods_table),
+          ("docs/results.md", "ablation", lambda table: methods_table(table, names=ABLATION)),
           ("docs/results.md", "seeds", seeds_table),
           ("README.md", "readme", lambda table: methods_table(table, short=True)))
 END = "<!-- /table4.py -->"
