@@ -3,8 +3,8 @@
     python results/table4.py
 
 The tables go between the markers ``<!-- table4.py: NAME -->`` and ``<!-- /table4.py -->``
-in docs/results.md (``methods``, ``ablation``, ``seeds``) and README.md (``readme``), so the docs always
-show what table4.json holds; ``tests/test_results.py`` checks that they do.
+in docs/results.md (``methods``, ``ablation``, ``seeds``) and README.md (``readme``), so
+the docs always show what table4.json holds; ``tests/test_results.py`` checks that they do.
 
 The sweeps are ``results/compare-55min`` (methods) and ``results/ablate-2v3-210gen`` and
 ``results/ablate-3v5-150gen`` (MRPM's other reward variants; the full reward's runs are
