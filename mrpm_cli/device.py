@@ -32,3 +32,14 @@ def set_threads(threads: int | None) -> int:
             raise ConfigError(f"--threads must be in 1..{MAX_THREADS}, not {echo(threads)}")
         torch.set_num_threads(threads)
     return torch.get_num_threads()
+
+
+def arithmetic_platform(device: torch.device) -> str:
+    """What decides float rounding, recorded beside every evaluation: torch's version and
+    the CPU kernels it picked (or the GPU). Counts are bit-exact only on the same platform;
+    elsewhere a few close episodes in 10^5 can flip (docs/results.md, "Reproducing")."""
+    if device.type == "cuda":
+        where = f"cuda {torch.cuda.get_device_name(device)}"
+    else:
+        where = f"cpu {torch.backends.cpu.get_cpu_capability()}"
+    return f"torch {torch.__version__}, {where}"

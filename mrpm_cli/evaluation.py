@@ -121,6 +121,7 @@ def evaluate_into(folder: Path, cfg: Config, make_policy: Callable[[MRPE], Polic
                   quiet: bool = False) -> dict:
     """Evaluate, write every episode to ``folder/eval.h5`` (atomically) and return the
     report that ``mrpm evaluate --json`` prints."""
+    from .device import arithmetic_platform
     from .runs.folder import shown_path
     from .runs.h5 import write_atomic_table
 
@@ -128,8 +129,9 @@ def evaluate_into(folder: Path, cfg: Config, make_policy: Callable[[MRPE], Polic
     summary, cols = evaluate_policy(cfg, make_policy, episodes, seed, device, quiet,
                                     label=f"{name} {cfg.scene.case}")
     seconds = time.perf_counter() - t0
+    platform = arithmetic_platform(device)
     path = write_atomic_table(folder / "eval.h5", cols, {
         "policy": name, "case": cfg.scene.case, "seed": seed, "episodes": episodes,
-        "seconds": seconds})
+        "seconds": seconds, "platform": platform})
     return {"policy": name, "case": cfg.scene.case, "seed": seed, **summary.to_dict(),
-            "seconds": round(seconds, 3), "eval_file": shown_path(path)}
+            "seconds": round(seconds, 3), "platform": platform, "eval_file": shown_path(path)}

@@ -6,6 +6,7 @@ import sys
 
 import h5py
 import pytest
+import torch
 
 from mrpm_cli.cli.app import main
 
@@ -29,9 +30,11 @@ def test_evaluate_json_and_eval_file(tmp_path, capsys):
         assert key in report
     assert report["episodes"] == 40
     assert report["ci_low"] <= report["success_rate"] <= report["ci_high"]
+    assert report["platform"].startswith(f"torch {torch.__version__}, cpu ")  # what rounds
     for name in ("config.yaml", "command.txt", "meta.yaml", "eval.h5"):
         assert (out_dir / name).is_file()
     with h5py.File(out_dir / "eval.h5") as f:
+        assert f.attrs["platform"] == report["platform"]
         assert f["success"].shape == (40,)
         assert f["member_fitness"].shape == (40, 2)
         assert len(set(f["seed"][()].tolist())) == 40

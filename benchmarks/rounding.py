@@ -1,0 +1,67 @@
+"""How many held-out episodes of a run flip with the arithmetic alone.
+
+    python benchmarks/rounding.py RUN [--episodes 100000] [--threads 1]
+
+Plays the run's x* on the held-out episodes (evaluation seed 0) as `mrpm evaluate` does,
+in float32 at the preset's evaluation batch and at half of it, and in float64 (the scene
+and the actors), and prints each one's successes and the episodes whose outcome differs
+from the first. A closed loop of 300 steps amplifies a rounding difference, so a few
+close episodes in 10^5 flip: that is why a committed count is exact only on the platform
+that made it (`arithmetic_platform`, recorded in every evaluation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mrpm_cli import rng
+from mrpm_cli.device import arithmetic_platform
+from mrpm_cli.policies.networks import TeamActors, team_policy
+from mrpm_cli.runs.training import load_best_team
+from mrpm_cli.scene import MRPE
+from mrpm_cli.scene.rollout import play
+
+
+def successes(run: Path, episodes: int, batch: int, dtype: torch.dtype) -> np.ndarray:
+    dev = torch.device("cpu")
+    cfg, team = load_best_team(run, dev)
+    actors = TeamActors.from_config(1, cfg.scene, cfg.net, dev)
+    actors.load_flat(team.reshape(1, -1))
+    actors.to(dtype)
+    env, policy = MRPE(cfg.scene, dev, dtype=dtype), team_policy(actors, 0)
+    out = []
+    for start in range(0, episodes, batch):
+        seeds = rng.eval_seeds(0, start, min(batch, episodes - start), dev)
+        with torch.inference_mode():
+            out.append(play(env, policy, seeds, cfg.reward, compact=True).success.numpy())
+    return np.concatenate(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--episodes", type=int, default=100_000)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    batch = load_best_team(args.run, torch.device("cpu"))[0].eval.batch_size
+    print(f"{args.run}, {args.episodes} episodes, {args.threads} thread(s), "
+          f"{arithmetic_platform(torch.device('cpu'))}")
+    print(f"{'arithmetic':>10} {'batch':>6} {'successes':>9} {'seconds':>7}  flipped episodes")
+    first = None
+    for dtype, b in ((torch.float32, batch), (torch.float32, batch // 2), (torch.float64, batch)):
+        t0 = time.perf_counter()
+        s = successes(args.run, args.episodes, b, dtype)
+        first = s if first is None else first
+        flipped = np.nonzero(s != first)[0].tolist()
+        print(f"{str(dtype).removeprefix('torch.'):>10} {b:>6} {int(s.sum()):>9} "
+              f"{time.perf_counter() - t0:>7.0f}  {flipped}")
+
+
+if __name__ == "__main__":
+    main()
