@@ -147,12 +147,23 @@ def write_docs(table: dict) -> None:
         path.write_text(splice(path.read_text(), name, write(table)))
 
 
+def job_hours() -> float:
+    """The compute of every committed run of the sweeps: training plus evaluation, in
+    hours of one core (each job ran on one torch thread)."""
+    seconds = 0.0
+    for result_file in (ROOT / "results").glob("*/runs/*/result.json"):
+        r = json.loads(result_file.read_text())
+        seconds += (r.get("train") or {}).get("wall_time", 0.0) + r["eval"]["seconds"]
+    return seconds / 3600
+
+
 def main() -> None:
     table = {"rows": rows(), "paper": PAPER}
     (ROOT / "results" / "table4.json").write_text(json.dumps(table, indent=1) + "\n")
     write_docs(table)
     print(f"{len(table['rows'])} rows written to results/table4.json; tables in "
           + ", ".join(dict.fromkeys(f for f, _, _ in BLOCKS)))
+    print(f"{job_hours():.1f} job-hours in the committed runs of results/ (training + evaluation)")
 
 
 if __name__ == "__main__":
