@@ -37,7 +37,7 @@ def set_threads(threads: int | None) -> int:
 def arithmetic_platform(device: torch.device) -> str:
     """What decides float rounding, recorded beside every evaluation: torch's version and
     the CPU kernels it picked (or the GPU). Counts are bit-exact only on the same platform;
-    elsewhere a few close episodes in 10^5 can flip (docs/results.md, "Reproducing")."""
+    elsewhere a few close episodes in 10^5 can flip (results/README.md)."""
     if device.type == "cuda":
         where = f"cuda {torch.cuda.get_device_name(device)}"
     else:

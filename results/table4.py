@@ -148,7 +148,7 @@ def write_docs(table: dict) -> None:
 
 
 def job_hours() -> float:
-    """The compute of every committed run of the sweeps: training plus evaluation, in
+    """The compute of every committed run in results/: training plus evaluation, in
     hours of one core (each job ran on one torch thread)."""
     seconds = 0.0
     for result_file in (ROOT / "results").glob("*/runs/*/result.json"):
