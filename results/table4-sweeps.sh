@@ -41,10 +41,12 @@ printf '%s\n' \
     | xargs -P 2 -L 1 bash -c 'evaluate "$@"' _
 python - <<'EOF'
 import json
-a = json.load(open("runs/reevaluate-2v3-mrpm-full-s0.json"))["successes"]
+now = json.load(open("runs/reevaluate-2v3-mrpm-full-s0.json"))
+a = now["successes"]
 b = json.load(open("results/compare-55min/runs/2v3-mrpm-full-s0/result.json"))["eval"]["successes"]
-print(f"re-evaluated 2v3-mrpm-full-s0: {a} successes, committed {b}: "
-      + ("the same" if a == b else "DIFFERENT"))
+print(f"re-evaluated 2v3-mrpm-full-s0 on {now['platform']}: {a} successes, committed {b}: "
+      + ("the same" if a == b else "DIFFERENT (exact only on the platform that made it: "
+                                   "results/README.md)"))
 EOF
 
 common=(--case 2v3 --case 3v5 --seeds 3 --jobs 2 --threads 1 -q)
