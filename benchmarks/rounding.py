@@ -14,17 +14,16 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from mrpm_cli import rng
 from mrpm_cli.device import arithmetic_platform
+from mrpm_cli.evaluation import evaluate_policy
 from mrpm_cli.policies.networks import TeamActors, team_policy
 from mrpm_cli.runs.training import load_best_team
-from mrpm_cli.scene import MRPE
-from mrpm_cli.scene.rollout import play
 
 
 def successes(run: Path, episodes: int, batch: int, dtype: torch.dtype) -> np.ndarray:
@@ -33,13 +32,10 @@ def successes(run: Path, episodes: int, batch: int, dtype: torch.dtype) -> np.nd
     actors = TeamActors.from_config(1, cfg.scene, cfg.net, dev)
     actors.load_flat(team.reshape(1, -1))
     actors.to(dtype)
-    env, policy = MRPE(cfg.scene, dev, dtype=dtype), team_policy(actors, 0)
-    out = []
-    for start in range(0, episodes, batch):
-        seeds = rng.eval_seeds(0, start, min(batch, episodes - start), dev)
-        with torch.inference_mode():
-            out.append(play(env, policy, seeds, cfg.reward, compact=True).success.numpy())
-    return np.concatenate(out)
+    cfg = replace(cfg, eval=replace(cfg.eval, batch_size=batch))
+    _, cols = evaluate_policy(cfg, lambda env: team_policy(actors, 0), episodes, 0, dev,
+                              quiet=True, dtype=dtype)
+    return cols["success"]
 
 
 def main() -> None:

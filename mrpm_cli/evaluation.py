@@ -96,10 +96,12 @@ def summarise_columns(cols: dict[str, np.ndarray]) -> Summary:
 
 def evaluate_policy(cfg: Config, make_policy: Callable[[MRPE], Policy], episodes: int,
                     seed: int, device: torch.device, quiet: bool = False,
-                    label: str = "evaluate") -> tuple[Summary, dict[str, np.ndarray]]:
+                    label: str = "evaluate", dtype: torch.dtype = torch.float32,
+                    ) -> tuple[Summary, dict[str, np.ndarray]]:
     """Play ``episodes`` held-out episodes (evaluation seed space) in batches of
-    ``cfg.eval.batch_size``; returns the summary and every episode's metrics."""
-    env = MRPE(cfg.scene, device)
+    ``cfg.eval.batch_size`` with the scene in ``dtype``; returns the summary and every
+    episode's metrics."""
+    env = MRPE(cfg.scene, device, dtype=dtype)
     policy = make_policy(env)
     parts: list[dict[str, np.ndarray]] = []
     wins = 0
