@@ -9,8 +9,8 @@ seeds: 3
 first_seed: 0
 preset: null
 overrides:
-- train.max_minutes=0
 - train.generations=150
+- train.max_minutes=0
 episodes: null
 eval_seed: 0
 executor: local
