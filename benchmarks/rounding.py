@@ -22,19 +22,14 @@ import torch
 
 from mrpm_cli.device import arithmetic_platform
 from mrpm_cli.evaluation import evaluate_policy
-from mrpm_cli.policies.networks import TeamActors, team_policy
-from mrpm_cli.runs.training import load_best_team
+from mrpm_cli.runs.training import best_team_policy, load_run_config
 
 
 def successes(run: Path, episodes: int, batch: int, dtype: torch.dtype) -> np.ndarray:
     dev = torch.device("cpu")
-    cfg, team = load_best_team(run, dev)
-    actors = TeamActors.from_config(1, cfg.scene, cfg.net, dev)
-    actors.load_flat(team.reshape(1, -1))
-    actors.to(dtype)
+    cfg, policy = best_team_policy(run, dev, dtype=dtype)
     cfg = replace(cfg, eval=replace(cfg.eval, batch_size=batch))
-    _, cols = evaluate_policy(cfg, lambda env: team_policy(actors, 0), episodes, 0, dev,
-                              quiet=True, dtype=dtype)
+    _, cols = evaluate_policy(cfg, lambda env: policy, episodes, 0, dev, quiet=True, dtype=dtype)
     return cols["success"]
 
 
@@ -45,7 +40,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    batch = load_best_team(args.run, torch.device("cpu"))[0].eval.batch_size
+    batch = load_run_config(args.run).eval.batch_size
     print(f"{args.run}, {args.episodes} episodes, {args.threads} thread(s), "
           f"{arithmetic_platform(torch.device('cpu'))}")
     print(f"{'arithmetic':>10} {'batch':>6} {'successes':>9} {'seconds':>7}  flipped episodes")

@@ -209,10 +209,12 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
             "best_test_fitness": trainer.best_test_fitness}
 
 
-def best_team_policy(run_dir: Path, device: torch.device, overrides=(), case: str | None = None):
+def best_team_policy(run_dir: Path, device: torch.device, overrides=(), case: str | None = None,
+                     dtype: torch.dtype = torch.float32):
     """A run's config (with ``section.key=value`` overrides, and in another ``case`` if
-    given) and x* as a noise-free scene policy. In a case with other team sizes (entity
-    encoder only) defender slot k plays the run's actor k mod n_def."""
+    given) and x* as a noise-free scene policy, its actors in ``dtype`` (the scene's). In a
+    case with other team sizes (entity encoder only) defender slot k plays the run's actor
+    k mod n_def."""
     cfg, team = load_best_team(run_dir, device)
     n_trained = cfg.scene.n_def
     if case is not None:
@@ -232,7 +234,7 @@ def best_team_policy(run_dir: Path, device: torch.device, overrides=(), case: st
         actors.load_flat(team.reshape(1, -1).to(device))
     except (ValueError, RuntimeError):
         raise ConfigError(f"{run_dir}/{BEST} does not fit the run's networks") from None
-    return cfg, team_policy(actors, 0)
+    return cfg, team_policy(actors.to(dtype), 0)
 
 
 def load_best_team(run_dir: Path, device: torch.device) -> tuple[Config, torch.Tensor]:
