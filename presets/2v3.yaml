@@ -1,8 +1,8 @@
 # Case 1 of the paper: 2 defenders against 3 intruders. Scene and rewards as SPEC.md but for
 # the interception value (sv_intercept, below). Learner values: the large-batch recipe
 # (docs/learners.md, "Large-batch learner and entity encoder") at a laptop budget of
-# train.max_minutes on a 2-core machine: MRPM 75.74 % held-out (seed 0; the MLP recipe
-# before it: 65.05 +- 8.15 % over three seeds; assign 91.99 %). docs/journal.md.
+# train.max_minutes on a 2-core machine: MRPM 79.24 +- 3.05 % held-out over three seeds
+# (assign 91.99 %). docs/results.md; the trials are in docs/journal.md.
 scene:
   n_def: 2
   n_int: 3

@@ -2,8 +2,8 @@
 # the interception value (sv_intercept, below). Learner values: the 2v3 preset's recipe
 # (docs/learners.md) at a laptop budget of train.max_minutes on a 2-core machine, with the
 # input choices measured on 3v5 with the MLP recipe before it (velocity commands, no
-# intercept inputs, one-step targets). This recipe is not yet measured on 3v5; the one
-# before it gave MRPM 5.87 +- 1.56 % (assign 93.55 %). docs/journal.md.
+# intercept inputs, one-step targets): MRPM 23.29 +- 3.23 % held-out over three seeds
+# (assign 93.55 %). docs/results.md; the trials are in docs/journal.md.
 scene:
   n_def: 3
   n_int: 5
