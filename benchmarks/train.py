@@ -72,9 +72,9 @@ def _filled_learner(cfg, rows: int) -> tuple[MADDPG, torch.Tensor, torch.Tensor]
         nxt.append(obs2)
         x, fr = pg.features.inputs(obs)
         x2, fr2 = pg.features.inputs(obs2)
-        extra = () if fr is None else (fr, fr2)
-        pg.buffer.add(x, a, torch.randn(B, cfg.scene.n_def), x2, torch.zeros(B, cfg.scene.n_def),
-                      torch.ones(B, cfg.scene.n_def), None, *extra)
+        pg.buffer.add(Batch(x, a, torch.randn(B, cfg.scene.n_def), x2,
+                            torch.zeros(B, cfg.scene.n_def), torch.ones(B, cfg.scene.n_def),
+                            frame=fr, next_frame=fr2))
         obs = obs2
     return pg, torch.cat(raw)[:rows], torch.cat(nxt)[:rows]
 

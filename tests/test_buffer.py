@@ -23,20 +23,20 @@ def _transitions(start: int, T: int) -> dict[str, torch.Tensor]:
 
 def test_ring_keeps_the_newest_transitions():
     buf = ReplayBuffer(10, N_DEF, OBS)
-    buf.add(**_transitions(0, 6))
+    buf.add(Batch(**_transitions(0, 6)))
     assert len(buf) == 6
-    buf.add(**_transitions(6, 7))  # wraps: 13 added, the newest 10 kept
+    buf.add(Batch(**_transitions(6, 7)))  # wraps: 13 added, the newest 10 kept
     assert len(buf) == 10 and buf.ptr == 3 and buf.added == 13
     ids = sorted((buf.rewards[:, 0] / 10).long().tolist())
     assert ids == list(range(3, 13))
-    buf.add(**_transitions(100, 25))  # more than capacity in one call
+    buf.add(Batch(**_transitions(100, 25)))  # more than capacity in one call
     ids = sorted((buf.rewards[:, 0] / 10).long().tolist())
     assert ids == list(range(115, 125)) and len(buf) == 10
 
 
 def test_samples_are_aligned_across_agents_and_fields():
     buf = ReplayBuffer(50, N_DEF, OBS)
-    buf.add(**_transitions(0, 40))
+    buf.add(Batch(**_transitions(0, 40)))
     b = buf.sample(64, torch.Generator().manual_seed(0))
     assert isinstance(b, Batch)
     assert b.inputs.shape == (64, N_DEF, OBS) and b.actions.shape == (64, N_DEF, 5)
@@ -57,11 +57,12 @@ def test_sampling_is_seeded_and_empty_buffer_refuses():
     buf = ReplayBuffer(20, N_DEF, OBS)
     with pytest.raises(ValueError):
         buf.sample(4, torch.Generator().manual_seed(0))
-    buf.add(**_transitions(0, 20))
+    buf.add(Batch(**_transitions(0, 20)))
     a = buf.sample(16, torch.Generator().manual_seed(1))
     b = buf.sample(16, torch.Generator().manual_seed(1))
     assert a.frame is None and a.next_frame is None  # a buffer without ego frames
-    assert all(torch.equal(x, y) for x, y in zip(a[:7], b[:7]))
+    assert all(torch.equal(getattr(a, k), getattr(b, k)) for k in
+               ("inputs", "actions", "rewards", "next_inputs", "done", "mask", "horizon"))
 
 
 def test_shapes_are_checked():
@@ -69,12 +70,12 @@ def test_shapes_are_checked():
     t = _transitions(0, 5)
     t["mask"] = t["mask"][:, :2]
     with pytest.raises(ValueError):
-        buf.add(**t)
+        buf.add(Batch(**t))
 
 
 def test_state_dict_round_trip():
     buf = ReplayBuffer(10, N_DEF, OBS)
-    buf.add(**_transitions(0, 13))
+    buf.add(Batch(**_transitions(0, 13)))
     state = buf.state_dict()
     other = ReplayBuffer(10, N_DEF, OBS)
     other.load_state_dict(state)
@@ -88,11 +89,11 @@ def test_state_dict_round_trip():
         ReplayBuffer(10, N_DEF, OBS).load_state_dict(old)
     # a partly filled buffer, and continuing to add after loading
     part = ReplayBuffer(10, N_DEF, OBS)
-    part.add(**_transitions(0, 4))
+    part.add(Batch(**_transitions(0, 4)))
     again = ReplayBuffer(10, N_DEF, OBS)
     again.load_state_dict(part.state_dict())
-    part.add(**_transitions(4, 9))
-    again.add(**_transitions(4, 9))
+    part.add(Batch(**_transitions(4, 9)))
+    again.add(Batch(**_transitions(4, 9)))
     assert torch.equal(part.inputs, again.inputs) and again.ptr == part.ptr == 3
     with pytest.raises(ValueError):
         ReplayBuffer(11, N_DEF, OBS).load_state_dict(state)
@@ -102,11 +103,11 @@ def test_frames_are_stored_with_an_ego_frame_and_only_then():
     buf = ReplayBuffer(8, N_DEF, OBS, frame_dim=2)
     t = _transitions(0, 5)
     with pytest.raises(ValueError, match="frame"):
-        buf.add(**t)
+        buf.add(Batch(**t))
     frame = t["rewards"][..., None].expand(5, N_DEF, 2).clone()
-    buf.add(**t, frame=frame, next_frame=frame + 1)
+    buf.add(Batch(**t, frame=frame, next_frame=frame + 1))
     b = buf.sample(32, torch.Generator().manual_seed(0))
     torch.testing.assert_close(b.frame[..., 0], b.rewards)  # aligned with the row
     torch.testing.assert_close(b.next_frame, b.frame + 1)
     with pytest.raises(ValueError, match="frame"):
-        ReplayBuffer(8, N_DEF, OBS).add(**t, frame=frame, next_frame=frame)
+        ReplayBuffer(8, N_DEF, OBS).add(Batch(**t, frame=frame, next_frame=frame))

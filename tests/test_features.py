@@ -4,7 +4,8 @@ import pytest
 import torch
 
 from mrpm_cli.config import ConfigError, NetConfig, SceneConfig
-from mrpm_cli.policies.features import ObservationFeatures, _command, _rotate
+from mrpm_cli.policies.features import ObservationFeatures
+from mrpm_cli.policies.frames import clipped_command, rotate
 from mrpm_cli.policies.intercept import accel_to_action
 from mrpm_cli.scene.geometry import clip_norm
 from mrpm_cli.policies.networks import Critics, TeamActors, make_target
@@ -112,9 +113,9 @@ def test_ego_frame_by_hand():
     torch.testing.assert_close(out, torch.tensor(expected))
     # "full thrust along ego x" is full thrust toward the intruder: world up
     toward = torch.tensor([0.0, 0.0, 0.0, 1.0, 0.3])
-    world = f.actions_to_world(toward, f.frame(obs))
+    world = f.commands.to_world(toward, f.frame(obs))
     torch.testing.assert_close(world, torch.tensor([1.0, 0.0, 0.0, 0.0, 0.3]))
-    torch.testing.assert_close(f.actions_to_ego(world, f.frame(obs)), toward)
+    torch.testing.assert_close(f.commands.to_ego(world, f.frame(obs)), toward)
     # the own position is taken from the region's centre, wherever the preset puts it
     off = ObservationFeatures.from_config(SceneConfig(n_def=1, n_int=2, center=(60.0, 100.0)),
                                           NetConfig(ego_frame=True))
@@ -166,7 +167,7 @@ def test_ego_networks_equal_plain_networks_on_ego_inputs_and_commands(velocity_c
     x, frame_again = f.inputs(obs)
     torch.testing.assert_close(frame_again, frame)
     with torch.no_grad():
-        torch.testing.assert_close(actors(obs), f.actions_to_world(plain_a(f(obs)), frame))
+        torch.testing.assert_close(actors(obs), f.commands.to_world(plain_a(f(obs)), frame))
         torch.testing.assert_close(actors.act(x[1:], frame[1:], slice(1, 2))[0], actors(obs)[1])
 
 
@@ -174,22 +175,22 @@ def test_velocity_commands_by_hand():
     # 1v2, nearest intruder straight up (ego x = world +y); v_max 12, dt 0.1, a_max 4: gain 30
     scene = SceneConfig(n_def=1, n_int=2, def_v_max=12.0, dt=0.1, def_a_max=4.0)
     f = ObservationFeatures.from_config(scene, NetConfig(ego_frame=True, velocity_commands=True))
-    assert f.velocity_gain == pytest.approx(30.0)
+    assert f.commands.velocity_gain == pytest.approx(30.0)
     obs = _obs_1v2_ego()
     obs[17:19] = torch.tensor([0.5, 0.0])  # own velocity now: 6 units/s along world +x
     assert f.frame(obs).tolist() == [0.0, 1.0, 0.5, 0.0]
     # "full speed toward the intruder" from (6, 0): dv = (0, 12) - (6, 0), full thrust along
     # (-6, 12) / |.| = (-0.447, 0.894): up 0.894, left 0.447
     toward = torch.tensor([0.0, 0.0, 0.0, 1.0, 0.3])
-    torch.testing.assert_close(f.actions_to_world(toward, f.frame(obs)),
+    torch.testing.assert_close(f.commands.to_world(toward, f.frame(obs)),
                                torch.tensor([0.8944272, 0.0, 0.4472136, 0.0, 0.3]))
     # "hold still": no command, full braking against the own velocity
     hold = torch.tensor([0.5, 0.5, 0.5, 0.5, 0.0])
-    torch.testing.assert_close(f.actions_to_world(hold, f.frame(obs)),
+    torch.testing.assert_close(f.commands.to_world(hold, f.frame(obs)),
                                torch.tensor([0.0, 0.0, 1.0, 0.0, 0.0]))
     # near the commanded velocity the control is proportional: (0, 0.99) -> up 30 * 0.01
     obs[17:19] = torch.tensor([0.0, 0.99])
-    torch.testing.assert_close(f.actions_to_world(toward, f.frame(obs)),
+    torch.testing.assert_close(f.commands.to_world(toward, f.frame(obs)),
                                torch.tensor([0.3, 0.0, 0.0, 0.0, 0.3]))
 
 
@@ -202,10 +203,10 @@ def test_velocity_commands_equal_scripted_velocity_control():
     obs, actions = blocks.reshape(64, 2, 50), torch.rand(64, 2, 5)
     frame = f.frame(obs)
     vel = obs[..., 27:29] * scene.def_v_max  # current half, own block, vx vy (world units)
-    c = _rotate(_command(actions), frame, +1)
+    c = rotate(clipped_command(actions), frame, +1)
     acc = clip_norm((c * scene.def_v_max - vel) / scene.dt, scene.def_a_max)
     expected = accel_to_action(acc, scene.def_a_max)[..., :4]
-    torch.testing.assert_close(f.actions_to_world(actions, frame)[..., :4], expected,
+    torch.testing.assert_close(f.commands.to_world(actions, frame)[..., :4], expected,
                                atol=1e-6, rtol=0)
 
 

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from mrpm_cli.config import build_config
+from mrpm_cli.learners.buffer import Batch
 from mrpm_cli.learners.maddpg import MADDPG, project
 from mrpm_cli.learners.trainer import Trainer
 from mrpm_cli.rewards import variant_reward
@@ -24,8 +25,8 @@ def _filled(rewards_for_dead: float, done: float = 0.0, seed: int = 0) -> MADDPG
     rewards[:, 1] = rewards_for_dead  # defender 1 is dead in every row
     mask = torch.ones(T, nd)
     mask[:, 1] = 0
-    m.buffer.add(obs, torch.rand(T, nd, 5, generator=data), rewards, obs,
-                 torch.full((T, nd), done), mask)
+    m.buffer.add(Batch(obs, torch.rand(T, nd, 5, generator=data), rewards, obs,
+                       torch.full((T, nd), done), mask))
     return m
 
 
@@ -109,7 +110,7 @@ def test_stored_inputs_equal_recomputed_ones(sets):
     x, frame = f.inputs(res.record.obs[:, :-1][live])
     torch.testing.assert_close(buf.inputs[:n], x)
     torch.testing.assert_close(buf.frame[:n], frame)
-    torch.testing.assert_close(buf.actions[:n], f.actions_to_ego(res.record.actions[live], frame))
+    torch.testing.assert_close(buf.actions[:n], f.commands.to_ego(res.record.actions[live], frame))
     # episode 0's rows come first; row r's next inputs are those m steps on (within it)
     steps = int(live[0].sum())
     x0, frame0 = f.inputs(res.record.obs[0])
@@ -153,8 +154,9 @@ def _td3(*sets: str) -> MADDPG:
     data = torch.Generator().manual_seed(1)
     T, nd, od = 64, cfg.scene.n_def, cfg.scene.obs_dim
     obs = torch.rand(T, nd, od, generator=data)
-    m.buffer.add(obs, torch.rand(T, nd, 5, generator=data), torch.rand(T, nd, generator=data) * 5,
-                 obs.flip(0), torch.zeros(T, nd), torch.ones(T, nd))
+    m.buffer.add(Batch(obs, torch.rand(T, nd, 5, generator=data),
+                       torch.rand(T, nd, generator=data) * 5, obs.flip(0), torch.zeros(T, nd),
+                       torch.ones(T, nd)))
     return m
 
 
@@ -219,8 +221,8 @@ def test_distributional_critic_learns_a_constant_return():
     m = MADDPG(cfg.scene, cfg.net, cfg.maddpg, torch.device("cpu"), g)
     T, nd, od = 128, cfg.scene.n_def, cfg.scene.obs_dim
     obs = torch.rand(T, nd, od, generator=g)
-    m.buffer.add(obs, torch.rand(T, nd, 5, generator=g), torch.full((T, nd), 2.0), obs,
-                 torch.ones(T, nd), torch.ones(T, nd))
+    m.buffer.add(Batch(obs, torch.rand(T, nd, 5, generator=g), torch.full((T, nd), 2.0), obs,
+                       torch.ones(T, nd), torch.ones(T, nd)))
     first = m.update(g)
     for _ in range(300):
         last = m.update(g)

@@ -28,7 +28,8 @@ Steps after an episode ended are not transitions: the caller leaves them out. Me
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from dataclasses import dataclass, fields
+from typing import Any
 
 import torch
 
@@ -37,10 +38,12 @@ __all__ = ["Batch", "ReplayBuffer"]
 Tensor = torch.Tensor
 
 
-class Batch(NamedTuple):
-    """A sample of transitions, every agent at the same indices (shapes as in the module
-    doc, N = batch size); ``done`` and ``mask`` are float 0/1; ``frame`` and
-    ``next_frame`` are None without an ego frame."""
+@dataclass(frozen=True)
+class Batch:
+    """Transitions, every agent at the same indices (shapes as in the module doc, N rows):
+    what ``ReplayBuffer.add`` stores and ``sample`` returns. ``done`` and ``mask`` are float
+    0/1; ``horizon`` None means 1 (one-step rows); ``frame`` and ``next_frame`` are None
+    without an ego frame."""
 
     inputs: Tensor
     actions: Tensor
@@ -48,12 +51,12 @@ class Batch(NamedTuple):
     next_inputs: Tensor
     done: Tensor
     mask: Tensor
-    horizon: Tensor
+    horizon: Tensor | None = None
     frame: Tensor | None = None
     next_frame: Tensor | None = None
 
 
-FIELDS = Batch._fields
+FIELDS = tuple(f.name for f in fields(Batch))
 
 
 class ReplayBuffer:
@@ -86,21 +89,18 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, inputs: Tensor, actions: Tensor, rewards: Tensor, next_inputs: Tensor,
-            done: Tensor, mask: Tensor, horizon: Tensor | None = None,
-            frame: Tensor | None = None, next_frame: Tensor | None = None) -> None:
-        """Append T transitions (leading axis T, shapes as in the module doc; ``horizon``
-        defaults to 1; the frames given exactly when the buffer stores them), wrapping
-        around; if T > capacity only the last ``capacity`` are kept."""
-        if horizon is None:
-            horizon = torch.ones(inputs.shape[0], device=inputs.device)
-        if (frame is not None) != bool(self.frame_dim) or (frame is None) != (next_frame is None):
+    def add(self, rows: Batch) -> None:
+        """Append T transitions (leading axis T, shapes as in the module doc; the frames
+        given exactly when the buffer stores them), wrapping around; if T > capacity only
+        the last ``capacity`` are kept."""
+        T = rows.inputs.shape[0]
+        if (rows.frame is not None) != bool(self.frame_dim) or (
+                rows.frame is None) != (rows.next_frame is None):
             raise ValueError("frame and next_frame go with a buffer made with a frame_dim, and only there")
-        data = dict(zip(FIELDS, (inputs, actions, rewards, next_inputs, done, mask, horizon,
-                                 frame, next_frame)))
-        data = {k: v for k, v in data.items() if k in self.fields}
+        data = {k: getattr(rows, k) for k in self.fields}
+        if data["horizon"] is None:
+            data["horizon"] = torch.ones(T, device=rows.inputs.device)
         shapes = self._shapes()
-        T = inputs.shape[0]
         for name, x in data.items():
             if tuple(x.shape) != (T,) + shapes[name]:
                 raise ValueError(f"{name} must be {(T,) + shapes[name]}, got {tuple(x.shape)}")

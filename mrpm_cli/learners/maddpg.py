@@ -57,10 +57,8 @@ class MADDPG:
         self.support = (torch.linspace(cfg.v_min, cfg.v_max, atoms, device=device)
                         if atoms > 1 else None)
         self.steps = 0  # gradient steps so far (for policy_delay)
-        f = self.features
-        frame_dim = (4 if f.velocity_gain is not None else 2) if f.ego_frame else 0
-        self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, f.out_dim, frame_dim,
-                                   device=device)
+        self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, self.features.out_dim,
+                                   self.features.frame_dim, device=device)
 
     # ------------------------------------------------------------------ acting
     def explore(self, x: Tensor, frame: Tensor | None, generator: torch.Generator,
@@ -90,10 +88,7 @@ class MADDPG:
         """The actor's outputs (..., n_def, 5), in its own frame -> the action as played,
         in the frame the critics see it (the same frame; the round trip through the world
         frame clips the command and applies velocity control)."""
-        if frame is None:
-            return actions
-        f = self.features
-        return f.actions_to_ego(f.actions_to_world(actions, frame), frame)
+        return self.features.commands.as_played(actions, frame)
 
     # ------------------------------------------------------------------ learning
     def update(self, generator: torch.Generator) -> dict[str, float]:

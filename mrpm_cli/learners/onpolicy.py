@@ -76,7 +76,7 @@ class OnPolicyTrainer(Trainer):
             u = actor.sample(x, self.gen)
             record.append((x, frame, u))
             a = torch.sigmoid(u)
-            return a if frame is None else self.features.actions_to_world(a, frame)
+            return self.features.commands.to_world(a, frame)
 
         return policy
 

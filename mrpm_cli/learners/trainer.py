@@ -41,6 +41,7 @@ from ..rewards import variant_reward
 from ..scene import MRPE
 from ..scene.rollout import EpisodeResults, play
 from . import de
+from .buffer import Batch
 from .elite import replace_weakest, select_elites
 from .maddpg import MADDPG
 from .returns import at_horizon, n_step_transitions
@@ -179,15 +180,14 @@ class Trainer:
         frames = None
         if last[1] is not None:
             frames = torch.stack([r[1] for r in record] + [last[1]], 1)  # (B, K+1, n_def, fd)
-            actions = self.features.actions_to_ego(actions, frames[:, :-1])  # as critics see them
-        rows = (x[:, :-1][live], actions[live], reward[live], next_x[live], done[live],
-                terms.mask[live].float(), horizon[live])
-        if frames is None:
-            return rows
-        return rows + (frames[:, :-1][live], at_horizon(frames, horizon)[live])
+            actions = self.features.commands.to_ego(actions, frames[:, :-1])  # as critics see them
+        return Batch(x[:, :-1][live], actions[live], reward[live], next_x[live], done[live],
+                     terms.mask[live].float(), horizon[live],
+                     None if frames is None else frames[:, :-1][live],
+                     None if frames is None else at_horizon(frames, horizon)[live])
 
     def _store_transitions(self, res: EpisodeResults, record: list) -> None:
-        self.pg.buffer.add(*self._transitions(res, record))
+        self.pg.buffer.add(self._transitions(res, record))
 
     def _pg_metrics(self, res: EpisodeResults, n_pop: int) -> dict[str, float]:
         return {"pg_fitness": float(res.team_fitness[n_pop:].mean()),

@@ -12,23 +12,17 @@ only decide what the first dense layer of an actor or critic sees (``net.*`` key
 - ``ego_frame``: every 2D vector of the observation (the own position taken relative to
   the region's centre) is first turned into the frame whose x axis points from the
   defender to its nearest running intruder in the current half (``frame``; the world
-  frame when none runs). The actor's five outputs are then a command in that frame:
-  ``actions_to_world`` turns them back into the scene's world-frame action, and critics
-  see each defender's played action in its own frame (``actions_to_ego``). Pure pursuit
-  is then one constant output, whatever the bearing of the intruder.
+  frame when none runs). The actor's five outputs are then a command in that frame, which
+  ``commands`` (``frames.CommandFrames``) turns into the scene's world-frame action. Pure
+  pursuit is then one constant output, whatever the bearing of the intruder.
 - ``velocity_gain`` (``net.velocity_commands``, needs ``ego_frame``): the actor's command
-  c (norm <= 1) is a desired velocity c v_max,def rather than an acceleration; the
-  scene's action is the velocity control a = clip((c v_max,def - v) / dt, a_max), i.e.
-  the acceleration command clip(gain (c - v / v_max,def), 1) with gain = v_max,def /
-  (dt a_max,def). Turning to a new intruder, or holding still, is then one constant
-  output too. ``frame`` carries the own velocity v / v_max,def for it.
+  is a desired velocity (``frames.py``); ``frame`` carries the own velocity v / v_max,def
+  for it.
 - ``intercept`` (``net.intercept_inputs``): for every intruder (in the order of the
-  intruder blocks), the predicted time each defender needs to intercept it (this defender
-  first, then the others by index; ``intercept.intercept_time`` at v_max,def from the
-  defender's velocity, with the turning loss) and its own straight-line arrival time at
-  the region at v_max,int, from the current half: n_int (n_def + 1) values, each
-  min(t, T) / 10 s; a done intruder or a done defender gives T / 10 ("never"). These are
-  what a plan over intercept chains (``assign``) is scored from.
+  intruder blocks), the predicted time each defender needs to intercept it and its own
+  arrival time at the region (``intercept.intercept_inputs``), each min(t, T) / 10 s:
+  n_int (n_def + 1) values. These are what a plan over intercept chains (``assign``) is
+  scored from.
 
 Layout of the observation (SPEC §1): two halves [p^{t-1}, p^t], each N = n_def + n_int
 blocks of 5 values; block 0 is the defender itself [x, y, vx, vy, Run], blocks 1..N-1
@@ -44,7 +38,8 @@ from torch import nn
 
 from ..config import NetConfig, SceneConfig
 from ..scene.geometry import first_argmin
-from .intercept import accel_to_action, action_command, intercept_time_cf
+from .frames import CommandFrames
+from .intercept import intercept_inputs
 
 Tensor = torch.Tensor
 
@@ -68,9 +63,10 @@ class ObservationFeatures(nn.Module):
         self.rel_pos_scale = float(rel_pos_scale)
         self.sort_intruders, self.polar_inputs = bool(sort_intruders), bool(polar_inputs)
         self.ego_frame = bool(ego_frame)
-        if velocity_gain is not None and not (self.ego_frame and velocity_gain > 0):
+        if velocity_gain is not None and not self.ego_frame:
             raise ValueError("velocity commands need an ego frame and a positive gain")
-        self.velocity_gain = velocity_gain
+        self.commands = CommandFrames(velocity_gain)  # the actors' commands to the world frame
+        self.frame_dim = self.commands.dim if self.ego_frame else 0  # values per frame
         # the ego frame's own position is taken from the region's centre (normalised, rho_c / b_c)
         origin = torch.zeros(self.n_agents, 2, device=device)
         origin[0] = torch.tensor([float(c) for c in center], device=device)
@@ -172,27 +168,9 @@ class ObservationFeatures(nn.Module):
         found = key.gather(0, nearest[None])[0].isfinite() & (norm > 0)
         inv = torch.where(found, 1.0 / norm.clamp_min(1e-12), torch.zeros_like(norm))
         axis = torch.stack([torch.where(found, rel[0] * inv, torch.ones_like(norm)), rel[1] * inv])
-        if self.velocity_gain is None:
+        if self.commands.velocity_gain is None:
             return axis
         return torch.cat([axis, x[1, 0, 2:4]], 0)  # and the own velocity
-
-    def actions_to_world(self, actions: Tensor, frame: Tensor | None) -> Tensor:
-        """Ego-frame actions (..., 5) -> the scene's world-frame actions (identity without
-        ``ego_frame``); ``frame`` (..., 2 or 4) broadcasts against ``actions[..., 0]``. With
-        velocity commands, the turned command is a desired velocity and the action flies the
-        velocity control toward it."""
-        if frame is None:
-            return actions
-        command = _rotate(_command(actions), frame, +1)
-        if self.velocity_gain is not None:
-            command = _clip_unit(self.velocity_gain * (command - frame[..., 2:4]))
-        return _from_command(command, actions[..., 4])
-
-    def actions_to_ego(self, actions: Tensor, frame: Tensor | None) -> Tensor:
-        """World-frame actions (..., 5) -> the same command in the ego frame."""
-        if frame is None:
-            return actions
-        return _from_command(_rotate(_command(actions), frame, -1), actions[..., 4])
 
     def forward(self, obs: Tensor, frame: Tensor | None = None) -> Tensor:
         """``frame``: ``self.frame(obs)`` when the caller has it already."""
@@ -228,7 +206,8 @@ class ObservationFeatures(nn.Module):
         blocks = out[:self.obs_dim].view(2, self.n_agents, BLOCK, R)
         px, py, vx, vy, run = x[:, :, 0], x[:, :, 1], x[:, :, 2], x[:, :, 3], x[:, :, 4]  # (2, N, R)
         if self.intercept is not None:
-            times = self._intercept_times_bl(x[1])  # (n_int, n_def + 1, R)
+            times = intercept_inputs(x[1], self.n_def, self.intercept,
+                                     self.origin[0]) / TIME_UNIT  # (n_int, n_def + 1, R)
         if self.ego_frame:
             px = px - self.origin[:, 0].to(obs.dtype)[None, :, None]
             py = py - self.origin[:, 1].to(obs.dtype)[None, :, None]
@@ -277,34 +256,6 @@ class ObservationFeatures(nn.Module):
             self.n_int, self.n_int, dtype=torch.bool, device=key.device).tril(-1)[:, :, None]
         return (before | ties).sum(1)
 
-    def _intercept_times_bl(self, now: Tensor) -> Tensor:
-        """The current half's blocks, batch-last (N, 5, R), world frame, unscaled ->
-        (n_int, n_def + 1, R): per intruder, each defender's intercept time (own first) and
-        the intruder's arrival time, as min(t, T) / TIME_UNIT."""
-        m, nd = self.intercept, self.n_def
-        A, V = m.arena, m.def_v_max
-        own_vx, own_vy = now[0, 2] * V, now[0, 3] * V  # (R,)
-        # each defender's position relative to this one and its velocity: (nd, R)
-        sx = torch.cat([torch.zeros_like(now[:1, 0]), now[1:nd, 0]]) * A
-        sy = torch.cat([torch.zeros_like(now[:1, 0]), now[1:nd, 1]]) * A
-        wx = torch.cat([own_vx[None], now[1:nd, 2] * V + own_vx])
-        wy = torch.cat([own_vy[None], now[1:nd, 3] * V + own_vy])
-        d_run = torch.cat([torch.ones_like(now[:1, 4]), now[1:nd, 4]]) > 0.5
-        ix, iy = now[nd:, 0] * A, now[nd:, 1] * A  # (n_int, R), relative to this defender
-        ux, uy = now[nd:, 2] * V + own_vx, now[nd:, 3] * V + own_vy
-        i_run = now[nd:, 4] > 0.5
-        r = torch.stack([ix[None] - sx[:, None], iy[None] - sy[:, None]])  # (2, nd, n_int, R)
-        u = torch.stack([ux, uy])[:, None]  # (2, 1, n_int, R)
-        w = torch.stack([wx, wy])[:, :, None]  # (2, nd, 1, R)
-        tau = intercept_time_cf(r, u, w, V, m.def_a_max)  # (nd, n_int, R)
-        tau = torch.where(d_run[:, None] & i_run[None], tau, torch.full_like(tau, m.horizon))
-        cx = now[0, 0] * A - self.origin[0, 0].to(now.dtype) * A + ix
-        cy = now[0, 1] * A - self.origin[0, 1].to(now.dtype) * A + iy
-        arrive = ((torch.sqrt(cx * cx + cy * cy) - m.region_radius) / m.int_v_max).clamp(min=0)
-        arrive = torch.where(i_run, arrive, torch.full_like(arrive, m.horizon))
-        times = torch.cat([tau.transpose(0, 1), arrive[:, None]], 1)  # (n_int, nd + 1, R)
-        return times.clamp(max=m.horizon) / TIME_UNIT
-
 
 def _intruder_key(now: Tensor) -> Tensor:
     """Intruder blocks of the current half, batch-last (n_int, 5, R) -> squared distance
@@ -312,27 +263,3 @@ def _intruder_key(now: Tensor) -> Tensor:
     ``frame``."""
     d2 = now[:, 0] * now[:, 0] + now[:, 1] * now[:, 1]
     return torch.where(now[:, 4] > 0.5, d2, torch.full_like(d2, float("inf")))
-
-
-def _rotate(v: Tensor, u: Tensor, direction: int) -> Tensor:
-    """v (..., 2) from the frame whose x axis is the unit vector u (its first two values)
-    to the world frame (+1), or from the world frame to that frame (-1)."""
-    c, s = u[..., 0], u[..., 1] * direction
-    return torch.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
-
-
-def _command(actions: Tensor) -> Tensor:
-    """The acceleration command (right - left, up - down) of actions (..., 5), clipped to
-    norm 1 as the scene clips a_max times it to a_max."""
-    return _clip_unit(action_command(actions))
-
-
-def _clip_unit(v: Tensor) -> Tensor:
-    """Vectors (..., 2) scaled down to norm 1 where they are longer."""
-    norm = v.norm(dim=-1, keepdim=True)
-    return v / torch.where(norm > 1, norm, torch.ones_like(norm))
-
-
-def _from_command(v: Tensor, stop: Tensor) -> Tensor:
-    """A command (..., 2) of norm <= 1 -> actions (..., 5) in [0, 1], the actor's stop kept."""
-    return torch.cat([accel_to_action(v, 1.0)[..., :4], stop.unsqueeze(-1)], -1)

@@ -1,5 +1,5 @@
 """Intercept-time geometry and the defender action mapping, shared by the scripted
-defenders and the actors' intercept inputs (``features.py``).
+defenders and the actors' intercept inputs (``intercept_inputs``, read by ``features.py``).
 
 Two layouts: most helpers take 2-vectors on a last axis of size 2 (``(..., 2)``); the
 ``c``-prefixed ones and ``intercept_time_cf`` take component-first vectors ``(2, ...)``,
@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import torch
 
+from ..config import SceneConfig
 from ..scene.geometry import clip_norm, cnorm
 
 __all__ = ["BIG", "accel_to_action", "action_command", "cdot", "cunit", "dot", "fill",
-           "intercept_time", "intercept_time_cf", "lead_time", "select"]
+           "intercept_inputs", "intercept_time", "intercept_time_cf", "lead_time", "select"]
 
 BIG = 1e6  # a time (s) no episode reaches: "never" in slack and time computations
 
@@ -120,3 +121,36 @@ def fill(a: torch.Tensor, e: torch.Tensor, a_max: float) -> torch.Tensor:
     ae = dot(a, e)
     s = -ae + torch.sqrt((ae * ae - dot(a, a) + a_max * a_max).clamp(min=0))
     return clip_norm(a + s[..., None] * e, a_max)
+
+
+def intercept_inputs(now: torch.Tensor, n_def: int, scene: SceneConfig,
+                     center: torch.Tensor) -> torch.Tensor:
+    """A defender observation's current half, batch-last (N, 5, R) blocks (SPEC §1; world
+    frame, unscaled), with the region's centre (2,) divided by the arena size -> (n_int, n_def + 1, R):
+    per intruder, each defender's predicted intercept time (this defender first, then the
+    others by index; ``intercept_time_cf`` at v_max,def from the defender's velocity, with
+    the turning loss) and the intruder's straight-line arrival time at the region at
+    v_max,int, each min(t, T) in seconds; a done intruder or a done defender gives T."""
+    m, nd = scene, n_def
+    A, V = m.arena, m.def_v_max
+    own_vx, own_vy = now[0, 2] * V, now[0, 3] * V  # (R,)
+    # each defender's position relative to this one and its velocity: (nd, R)
+    sx = torch.cat([torch.zeros_like(now[:1, 0]), now[1:nd, 0]]) * A
+    sy = torch.cat([torch.zeros_like(now[:1, 0]), now[1:nd, 1]]) * A
+    wx = torch.cat([own_vx[None], now[1:nd, 2] * V + own_vx])
+    wy = torch.cat([own_vy[None], now[1:nd, 3] * V + own_vy])
+    d_run = torch.cat([torch.ones_like(now[:1, 4]), now[1:nd, 4]]) > 0.5
+    ix, iy = now[nd:, 0] * A, now[nd:, 1] * A  # (n_int, R), relative to this defender
+    ux, uy = now[nd:, 2] * V + own_vx, now[nd:, 3] * V + own_vy
+    i_run = now[nd:, 4] > 0.5
+    r = torch.stack([ix[None] - sx[:, None], iy[None] - sy[:, None]])  # (2, nd, n_int, R)
+    u = torch.stack([ux, uy])[:, None]  # (2, 1, n_int, R)
+    w = torch.stack([wx, wy])[:, :, None]  # (2, nd, 1, R)
+    tau = intercept_time_cf(r, u, w, V, m.def_a_max)  # (nd, n_int, R)
+    tau = torch.where(d_run[:, None] & i_run[None], tau, torch.full_like(tau, m.horizon))
+    cx = now[0, 0] * A - center[0].to(now.dtype) * A + ix
+    cy = now[0, 1] * A - center[1].to(now.dtype) * A + iy
+    arrive = ((torch.sqrt(cx * cx + cy * cy) - m.region_radius) / m.int_v_max).clamp(min=0)
+    arrive = torch.where(i_run, arrive, torch.full_like(arrive, m.horizon))
+    times = torch.cat([tau.transpose(0, 1), arrive[:, None]], 1)  # (n_int, nd + 1, R)
+    return times.clamp(max=m.horizon)

@@ -40,7 +40,8 @@ import torch
 from torch import nn
 
 from ..config import NetConfig, SceneConfig
-from .features import ObservationFeatures, _command, _rotate
+from .features import ObservationFeatures
+from .frames import clipped_command, rotate
 
 __all__ = ["ACT_DIM", "Critics", "StackedEntityNet", "StackedMLP", "TeamActors", "compose_flat",
            "make_target", "own_action_inputs", "population_policy", "soft_update", "team_policy"]
@@ -281,7 +282,7 @@ class TeamActors(nn.Module):
 
     def to_world(self, actions: Tensor, frame: Tensor | None) -> Tensor:
         """Actions in the actors' own frame -> the scene's world-frame actions."""
-        return actions if frame is None else self.features.actions_to_world(actions, frame)
+        return actions if frame is None else self.features.commands.to_world(actions, frame)
 
     def act(self, x: Tensor, frame: Tensor | None, teams: slice | None = None) -> Tensor:
         """Network inputs (P', B, n_def, F) and frames -> world-frame actions (P', B, n_def, 5)."""
@@ -423,12 +424,12 @@ class Critics(nn.Module):
     def _entity(self, x: Tensor, actions: Tensor, frame: Tensor | None,
                 own: Tensor | None) -> Tensor:
         n, B = self.n_def, x.shape[0]
-        cmd = _command(actions)  # (B, n, 2), each in its own frame
-        own_cmd = cmd if own is None else _command(own)
-        world = cmd if frame is None else _rotate(cmd, frame, +1)
+        cmd = clipped_command(actions)  # (B, n, 2), each in its own frame
+        own_cmd = cmd if own is None else clipped_command(own)
+        world = cmd if frame is None else rotate(cmd, frame, +1)
         mate_cmd = world[:, self._others]  # (B, n, n-1, 2): critic i's other defenders
         if frame is not None:
-            mate_cmd = _rotate(mate_cmd, frame[:, :, None], -1)  # into defender i's frame
+            mate_cmd = rotate(mate_cmd, frame[:, :, None], -1)  # into defender i's frame
         own_t, ints, int_run, mates, mate_run = self.features.tokens(x)
         own_t = torch.cat([own_t, own_cmd], -1)
         mates = torch.cat([mates, mate_cmd], -1)
