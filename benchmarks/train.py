@@ -13,7 +13,7 @@ Per case (the case's own preset unless --preset), it prints:
    (actor and critic MLPs on already-made inputs, run on its own);
 2. rollout env steps/s: the bare scene with random actions, the scene with the network
    inputs computed every step, and with x_PG acting on them (B = 1024 episodes);
-3. a few generations of ``mrpm train`` timed phase by phase: rollout (scene + inputs +
+3. a few generations of MRPM training timed phase by phase: rollout (scene + inputs +
    actors), storing rows, updates, DE and elite selection, tests; and the loop's update
    samples/s;
 4. a few iterations of MAPPO and IPPO training, phase by phase: rollout (scene, inputs,
@@ -38,7 +38,6 @@ from torch import nn
 
 from mrpm_cli import rng
 from mrpm_cli.config import build_config
-from mrpm_cli.learners import onpolicy
 from mrpm_cli.learners import trainer as trainer_module
 from mrpm_cli.learners.buffer import Batch
 from mrpm_cli.learners.maddpg import MADDPG
@@ -187,14 +186,18 @@ def _timed(totals: dict, key: str, obj, name: str):
 
 
 def time_generations(cfg, generations: int) -> dict:
+    cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, method="mrpm"))
     trainer = Trainer(cfg, torch.device("cpu"))
     trainer.step()  # warm-up, and a first buffer fill
     totals: dict[str, float] = {}
     upd0 = trainer.grad_updates
+    learner = trainer.learner
     with _timed(totals, "rollout", trainer_module, "play"), \
-            _timed(totals, "store rows", trainer, "_store_transitions"), \
-            _timed(totals, "updates", trainer, "_update_pg"), \
-            _timed(totals, "DE + elite", trainer, "_evolve"), \
+            _timed(totals, "store rows", learner.pg, "remember"), \
+            _timed(totals, "updates", learner.pg, "update"), \
+            _timed(totals, "DE + elite", learner.population, "select"), \
+            _timed(totals, "DE + elite", learner, "_insert"), \
+            _timed(totals, "DE + elite", learner.population, "next_trials"), \
             _timed(totals, "tests", trainer, "test"):
         t0 = time.perf_counter()
         for _ in range(generations):
@@ -204,19 +207,19 @@ def time_generations(cfg, generations: int) -> dict:
     samples = (trainer.grad_updates - upd0) * cfg.maddpg.batch_size
     return {"seconds_per_generation": total / generations,
             "split": {k: v / generations for k, v in totals.items()},
-            "loop_samples_s": samples / total if trainer.uses_pg else 0.0,
+            "loop_samples_s": samples / total,
             "updates_samples_s": samples / max(totals.get("updates", 0.0), 1e-9)}
 
 
 def time_ppo(cfg, method: str, iterations: int) -> dict:
     cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, method=method))
-    trainer = onpolicy.make_trainer(cfg, torch.device("cpu"))
+    trainer = Trainer(cfg, torch.device("cpu"))
     trainer.step()  # warm-up
     totals: dict[str, float] = {}
     steps0, upd0 = trainer.env_steps, trainer.grad_updates
-    with _timed(totals, "rollout", onpolicy, "play"), \
-            _timed(totals, "batch", trainer, "_batch"), \
-            _timed(totals, "updates", trainer.ppo, "update"), \
+    with _timed(totals, "rollout", trainer_module, "play"), \
+            _timed(totals, "batch", trainer.learner, "_batch"), \
+            _timed(totals, "updates", trainer.learner.ppo, "update"), \
             _timed(totals, "tests", trainer, "test"):
         t0 = time.perf_counter()
         for _ in range(iterations):

@@ -364,6 +364,10 @@ class Config:
             getattr(self, f.name).validate()
         for f in fields(self):  # after the sections' own bounds, which say more
             _check_numbers(getattr(self, f.name), f.name, int)
+        _require(not (self.train.method == "mappo" and self.net.encoder == "entity"),
+                 "train.method mappo has no centralised critic with net.encoder entity (each "
+                 "defender's entity critic reads its own tokens, which is ippo): use "
+                 "--method ippo, or net.encoder=mlp")
         return self
 
     def to_dict(self) -> dict[str, Any]:

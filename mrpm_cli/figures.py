@@ -16,9 +16,11 @@ from .paths import atomic_write, check_path
 GROUP_BY = ("auto", "method", "variant", "run")
 X_AXES = {"generation": "generation", "env_steps": "environment steps",
           "wall_time": "wall-clock minutes"}
-PANELS = (("reward_full_mean", "(a) team reward $R_T$"),
-          ("fitness_max", "(b) best team fitness $F_T$"),
-          ("test_success_rate", "(c) test success rate"))
+# each panel: the first of its columns that a run has (the population's, else the gradient
+# learner's episodes), and its title
+PANELS = ((("pop_reward_full", "pg_reward_full"), "(a) team reward $R_T$"),
+          (("pop_fitness_max", "pg_fitness"), "(b) best team fitness $F_T$"),
+          (("test_success_rate",), "(c) test success rate"))
 METHOD_LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
                  "mappo": "MAPPO", "ippo": "IPPO"}
 VARIANTS = names.VARIANTS
@@ -86,17 +88,17 @@ def find_runs(paths) -> list[Path]:
 
 
 def _read_metrics(run_dir: Path) -> tuple[dict, dict]:
-    from .runs.h5 import read_table
+    """A run's columns (today's names, ``runs/metrics.py``) and attributes."""
+    from .runs.metrics import read_metrics
 
     try:
-        cols, attrs = read_table(run_dir / "metrics.h5")
+        cols, attrs = read_metrics(run_dir / "metrics.h5")
     except OSError:
         raise ConfigError(f"{run_dir}/metrics.h5 is corrupt or unreadable") from None
-    missing = [c for c, _ in PANELS if c not in cols] + (
+    missing = ["/".join(choices) for choices, _ in PANELS if not set(choices) & set(cols)] + (
         [] if "generation" in cols and "env_steps" in cols else ["generation/env_steps"])
     if missing:
         raise ConfigError(f"{run_dir}/metrics.h5 lacks {', '.join(missing)}")
-    attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
     run_dir = Path(run_dir)
     in_sweep = run_dir.parent.name == "runs" and run_dir.parent.parent.name
     name = f"{run_dir.parent.parent.name}/{run_dir.name}" if in_sweep else run_dir.name
@@ -151,14 +153,20 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
     return (c[hi] - c[lo]) / (hi - lo)
 
 
-def _group_curve(runs, column: str, x: str, window: int | None):
-    """x, mean and std over a group's runs; None when no row has a value. Against
+def _panel_values(cols: dict, choices: tuple[str, ...]) -> np.ndarray:
+    """A run's values for a panel: its first column of ``choices``."""
+    return np.asarray(next(cols[c] for c in choices if c in cols), dtype=float)
+
+
+def _group_curve(runs, choices: tuple[str, ...], x: str, window: int | None):
+    """x, mean and std of a panel's values (``choices``) over a group's runs; None when no
+    row has a value. Against
     generations the runs are cut to the shortest; against env steps or wall time each run
     (its rows with a value) is interpolated onto the x range that every run covers, so a
     run that played fewer generations in the same minutes does not cut the others short."""
     if x == "generation":
-        n = min(len(cols[column]) for cols, _ in runs)
-        ys = np.stack([np.asarray(cols[column][:n], dtype=float) for cols, _ in runs])
+        n = min(len(cols["generation"]) for cols, _ in runs)
+        ys = np.stack([_panel_values(cols, choices)[:n] for cols, _ in runs])
         keep = np.isfinite(ys).any(0)
         if not keep.any():
             return None
@@ -166,7 +174,7 @@ def _group_curve(runs, column: str, x: str, window: int | None):
     else:
         valued = []
         for cols, _ in runs:
-            xr, yr = np.asarray(cols[x], dtype=float), np.asarray(cols[column], dtype=float)
+            xr, yr = np.asarray(cols[x], dtype=float), _panel_values(cols, choices)
             has = np.isfinite(yr)
             if has.any():
                 valued.append((xr[has], yr[has]))
@@ -217,28 +225,28 @@ def _panels(axes, groups: dict, x: str, window: int | None, plt) -> None:
 
     colours = plt.get_cmap("tab10")
     for i, (label, runs) in enumerate(groups.items()):
-        for ax, (column, _) in zip(axes, PANELS):
-            curve = _group_curve(runs, column, x, window)
+        for ax, (choices, _) in zip(axes, PANELS):
+            curve = _group_curve(runs, choices, x, window)
             if curve is None:
                 continue
             xv, mean, std, n = curve
             name = f"{label} (n={n})" if n > 1 else label
-            marker = "o" if column == "test_success_rate" and len(xv) <= 30 else None
+            marker = "o" if choices == ("test_success_rate",) and len(xv) <= 30 else None
             ax.plot(xv, mean, color=colours(i % 10), lw=1.6, marker=marker, ms=3.5, label=name)
             if n > 1:
                 ax.fill_between(xv, mean - std, mean + std, color=colours(i % 10), alpha=0.25,
                                 lw=0)
-    for ax, (column, title) in zip(axes, PANELS):
+    for ax, (choices, title) in zip(axes, PANELS):
         ax.set_title(title)
         ax.set_xlabel(X_AXES[x])
         ax.grid(alpha=0.3)
         if x != "wall_time":
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        if column == "test_success_rate":
+        if choices == ("test_success_rate",):
             ax.set_ylim(-0.02, 1.02)
             ax.yaxis.set_major_formatter(PercentFormatter(1.0))
     axes[0].set_ylabel("mean over the generation's episodes")
-    axes[1].set_ylabel("best of the population (MAPPO, IPPO: mean)")
+    axes[1].set_ylabel("best of the population (MADDPG, MAPPO, IPPO: mean)")
     axes[2].set_ylabel("held-out test episodes")
 
 

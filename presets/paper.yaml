@@ -32,7 +32,7 @@ reward:
 net:
   layers: 5
   actor_width: 64       # not in the paper (Table 3 is missing)
-  critic_width: 64
+  critic_width: 64      # not in the paper
 maddpg:
   gamma: 0.95
   lr_actor: 0.02
@@ -48,8 +48,8 @@ de:
 train:
   generations: 3500000
   episodes_per_team: 1
-  seed: 0
+  seed: 0               # not in the paper
 eval:
   episodes: 100000
-  batch_size: 8192      # episodes per evaluation batch: fastest of 2048-16384 here (docs/experiments.md)
-  seed: 0
+  batch_size: 8192      # not in the paper: episodes per evaluation batch, fastest of 2048-16384 here
+  seed: 0               # not in the paper

@@ -51,12 +51,13 @@ def _one_generation(cfg):
     """A trainer after one generation, and that generation's stored episodes."""
     trainer = Trainer(cfg, torch.device("cpu"))
     seen = {}
+    remember = trainer.learner.remember
 
-    def spy(res, record):
-        seen["res"] = res
-        Trainer._store_transitions(trainer, res, record)
+    def spy(played):
+        seen["res"] = played.results
+        remember(played)
 
-    trainer._store_transitions = spy
+    trainer.learner.remember = spy
     trainer.step()
     return trainer, seen
 
@@ -65,7 +66,7 @@ def test_trainer_stores_every_live_step_with_its_final_reward():
     cfg = build_config("smoke", overrides=["train.method=maddpg",
                                            "maddpg.episodes_per_generation=3"])
     trainer, seen = _one_generation(cfg)
-    res, buf = seen["res"], trainer.pg.buffer
+    res, buf = seen["res"], trainer.learner.pg.buffer
     live = res.terms.mask.any(-1)
     assert len(buf) == int(live.sum())
     reward = variant_reward(res.terms, cfg.reward.variant)[live]
@@ -104,7 +105,7 @@ def test_stored_inputs_equal_recomputed_ones(sets):
     cfg = build_config("smoke", overrides=["train.method=maddpg", "maddpg.episodes_per_generation=3",
                                            *sets])
     trainer, seen = _one_generation(cfg)
-    res, buf, f = seen["res"], trainer.pg.buffer, trainer.features
+    res, buf, f = seen["res"], trainer.learner.pg.buffer, trainer.features
     live = res.terms.mask.any(-1)
     n, m = len(buf), cfg.maddpg.n_step
     x, frame = f.inputs(res.record.obs[:, :-1][live])

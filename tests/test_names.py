@@ -11,15 +11,14 @@ PACKAGE = Path(__file__).resolve().parent.parent / "mrpm_cli"
 def test_registry_matches_the_implementations():
     from mrpm_cli import figures, rewards
     from mrpm_cli.cli.train import Method, Variant
-    from mrpm_cli.learners.onpolicy import PPO_METHODS
-    from mrpm_cli.learners.trainer import GRADIENT_METHODS, POPULATION_METHODS
+    from mrpm_cli.learners.methods import LEARNERS
     from mrpm_cli.policies.scripted import SCRIPTED
 
     assert tuple(SCRIPTED) == names.SCRIPTED
     assert tuple(rewards.VARIANTS) == names.VARIANTS == figures.VARIANTS
     assert tuple(v.value for v in Variant) == names.VARIANTS
     assert tuple(m.value for m in Method) == names.METHODS
-    assert set(POPULATION_METHODS) | set(GRADIENT_METHODS) | set(PPO_METHODS) == set(names.METHODS)
+    assert tuple(LEARNERS) == names.METHODS
 
 
 def import_graph() -> dict[str, set[str]]:

@@ -1,4 +1,4 @@
-"""MAPPO and IPPO (learners/ppo.py, learners/onpolicy.py): GAE and the clipped loss by
+"""MAPPO and IPPO (learners/ppo.py, learners/methods/ppo.py): GAE and the clipped loss by
 hand, masking, parameter sharing, the exported team, resume, determinism, learning."""
 
 import math
@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from mrpm_cli.config import build_config
-from mrpm_cli.learners.onpolicy import make_trainer
+from mrpm_cli.learners.trainer import Trainer
 from mrpm_cli.learners.ppo import PPO, clipped_surrogate
 from mrpm_cli.learners.returns import gae
 from mrpm_cli.policies.features import ObservationFeatures
@@ -130,7 +130,7 @@ def test_counts_and_rows_of_an_iteration():
     """One iteration plays ppo.episodes whole episodes; every (episode, step) with a live
     defender is one row; gradient steps are epochs times whole minibatches."""
     cfg = build_config("smoke", overrides=["train.method=mappo", "train.test_every=1"])
-    trainer = make_trainer(cfg, torch.device("cpu"))
+    trainer = Trainer(cfg, torch.device("cpu"))
     row = trainer.step()
     rows = row["env_steps"]  # every played step has a live defender
     assert row["grad_updates"] == cfg.ppo.epochs * (rows // cfg.ppo.minibatch)
@@ -140,17 +140,16 @@ def test_counts_and_rows_of_an_iteration():
 def test_learning_rate_anneals_over_the_budget():
     cfg = build_config("smoke", overrides=["train.method=ippo", "ppo.anneal_lr=true",
                                            "train.generations=4", "ppo.lr=0.004"])
-    trainer = make_trainer(cfg, torch.device("cpu"))
-    assert trainer._lr() == pytest.approx(0.004)
-    trainer.generation = 3
-    assert trainer._lr() == pytest.approx(0.001)
+    trainer = Trainer(cfg, torch.device("cpu"))
+    assert trainer.learner.learning_rate(0, 0) == pytest.approx(0.004)
+    assert trainer.learner.learning_rate(3, 0) == pytest.approx(0.001)
 
 
 @pytest.mark.parametrize("method, sets", [
     ("mappo", []),
     pytest.param("ippo", ["ppo.share_actor=false", "ppo.value_clip=0.2",
                           "ppo.entropy_coef=0.01"], marks=pytest.mark.slow),
-    pytest.param("mappo", ["net.encoder=entity", "ppo.target_kl=0.001"], marks=pytest.mark.slow),
+    pytest.param("ippo", ["net.encoder=entity", "ppo.target_kl=0.001"], marks=pytest.mark.slow),
 ])
 def test_resume_equals_one_go_and_same_seed_same_run(method, sets, tmp_path, capsys):
     settings = [f"train.method={method}", *sets]
@@ -168,9 +167,20 @@ def test_ppo_learns_to_intercept(method):
     cfg = build_config("easy1v1", overrides=[f"train.method={method}", "train.generations=16",
                                              "train.test_every=16", "ppo.episodes=64",
                                              "ppo.minibatch=512", "ppo.epochs=4", "ppo.lr=0.003"])
-    trainer = make_trainer(cfg, torch.device("cpu"))
+    trainer = Trainer(cfg, torch.device("cpu"))
     untrained_sr = trainer.test()[0]
     for _ in range(cfg.train.generations):
         row = trainer.step()
     trained_sr = row["test_success_rate"]
     assert trained_sr >= 0.25 and trained_sr >= untrained_sr + 0.15, (untrained_sr, trained_sr)
+
+
+def test_mappo_with_the_entity_encoder_is_refused(tmp_path, capsys):
+    """No silent change of method: MAPPO has no centralised entity critic."""
+    code, out, err = train(["--method", "mappo", "--set", "net.encoder=entity",
+                            "--generations", "1", "--out", str(tmp_path / "r")], capsys)
+    assert code == 2 and err.count("\n") == 1 and "--method ippo" in err, err
+    assert not (tmp_path / "r").exists()
+    cfg, f, _ = _ppo("ippo", ["net.encoder=entity"])
+    with pytest.raises(ValueError, match="MLP encoder"):  # nor can the learner be made so
+        PPO(cfg.scene, cfg.net, cfg.ppo, True, f, "cpu", torch.Generator().manual_seed(0))

@@ -56,7 +56,7 @@ def test_trainer_stores_n_step_rows():
     cfg = build_config("smoke", overrides=["train.method=maddpg", "maddpg.n_step=5"])
     trainer = Trainer(cfg, torch.device("cpu"))
     trainer.step()
-    buf = trainer.pg.buffer
+    buf = trainer.learner.pg.buffer
     h = buf.horizon[: len(buf)]
     assert h.max() == 5 and h.min() >= 1 and (h == 5).float().mean() > 0.5
-    trainer.pg.update(torch.Generator().manual_seed(0))  # the gamma^m target runs
+    trainer.learner.pg.update(torch.Generator().manual_seed(0))  # the gamma^m target runs

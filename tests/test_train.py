@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 from mrpm_cli.cli.app import main
+from mrpm_cli.learners.methods import LEARNERS
+from mrpm_cli.learners.trainer import CORE_COLUMNS
 from mrpm_cli.runs.h5 import read_table
 from train_runs import assert_resume_equals_one_go, assert_same, metrics, train, train_resume
 
@@ -32,6 +34,8 @@ def test_every_method_writes_a_run_folder(method, tmp_path, capsys):
     assert np.isfinite(cols["test_success_rate"][1])  # tested at generation 2
     if method == "de":
         assert cols["grad_updates"].tolist() == [0, 0]
+    # the loop's columns and the learner's own, each a value of its own (no copies)
+    assert set(cols) == set(CORE_COLUMNS) | set(LEARNERS[method].columns)
     assert "method: " + method in (run / "config.yaml").read_text()
 
 

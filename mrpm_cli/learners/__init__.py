@@ -1,6 +1,7 @@
-"""Learners: DE (de.py), the replay buffer (buffer.py), elite selection (elite.py).
-
-MADDPG and the MRPM generation loop (SPEC §4) build on these.
+"""Learners: the generation loop (trainer.py) and the learner protocol (protocol.py); one
+learner per method in methods/; the parts they are built of: DE's operators (de.py), the
+replay buffer (buffer.py), elite selection (elite.py), MADDPG (maddpg.py), PPO (ppo.py) and
+n-step returns and GAE (returns.py).
 """
 
 from .buffer import Batch, ReplayBuffer

@@ -37,9 +37,10 @@ class MADDPG:
     """x_PG, its critics, their targets and optimisers, and the replay buffer."""
 
     def __init__(self, scene: SceneConfig, net: NetConfig, cfg: MADDPGConfig,
-                 device: torch.device, generator: torch.Generator):
+                 device: torch.device, generator: torch.Generator,
+                 features: ObservationFeatures | None = None):
         self.cfg = cfg
-        self.features = ObservationFeatures.from_config(scene, net, device)
+        self.features = features or ObservationFeatures.from_config(scene, net, device)
         self.actor = TeamActors.from_config(1, scene, net, device, generator, self.features)
         atoms = cfg.critic_atoms
         self.critics = Critics.from_config(scene, net, device, generator, atoms, self.features)

@@ -10,10 +10,10 @@ defender team, as MAPPO (Yu et al. 2022) runs it on many parallel episodes.
   and is told its slot by a one-hot index appended to its own inputs; exported, that index
   becomes each slot's first-layer bias, which is the same function.
 - **Critics.** One value per defender: MAPPO's reads every defender's network inputs
-  (with the MLP encoder, all of them concatenated), IPPO's its own. In MRPE every defender
-  observes the whole scene, so the centralised critic's extra information is the other
-  defenders' own views; with the entity encoder, whose tokens already hold every entity,
-  both read defender i's tokens and MAPPO's critic is IPPO's. With ``ppo.value_norm`` the
+  (all of them concatenated), IPPO's its own. In MRPE every defender observes the whole
+  scene, so the centralised critic's extra information is the other defenders' own views.
+  MAPPO needs the MLP encoder (``Config.validate`` refuses it with the entity encoder, whose
+  critic reads one defender's tokens: IPPO's). With ``ppo.value_norm`` the
   critics learn returns standardised by running statistics (MAPPO's ValueNorm).
 - **Loss** per minibatch, averaged over live (row, defender) pairs: the clipped surrogate
   on normalised advantages, ``value_coef`` times the (optionally clipped) squared value
@@ -153,7 +153,9 @@ class PPOCritic(nn.Module):
         super().__init__()
         n, shared = scene.n_def, cfg.share_actor
         entity = net.encoder == "entity"
-        self.central = central and not entity
+        if central and entity:
+            raise ValueError("a centralised critic needs the MLP encoder (Config.validate)")
+        self.central = central
         in_dim = n * features.out_dim if self.central else None
         self.value = _SlotNet(n, shared, features, entity,
                               _network(1 if shared else n, features, net, net.critic_width, 1,

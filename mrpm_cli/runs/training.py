@@ -23,7 +23,6 @@ from ..config import (Config, ConfigError, apply_override, from_dict, parse_case
                       without_retired)
 from ..errors import echo
 from ..paths import atomic_write, check_path
-from ..learners.onpolicy import make_trainer
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
 from ..progress import bars_enabled, progress_bar, stderr
@@ -141,7 +140,7 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
     """Train to ``cfg.train.generations`` (or the env-step or wall-time cap), checkpointing
     on the way;
     with ``resume``, continue from the newest checkpoint in ``run_dir``."""
-    trainer = make_trainer(cfg, device)
+    trainer = Trainer(cfg, device)
     log = MetricsLog(run_dir / METRICS, {"config": yaml.safe_dump(cfg.to_dict()),
                                          "method": cfg.train.method,
                                          "variant": cfg.reward.variant,
@@ -184,15 +183,14 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
             row = trainer.step()
             log.append(row)
             g = trainer.generation
-            info = (f"F_T {row['fitness_max']:.0f}  test SR {trainer.best_test_success:.0%}"
-                    if not math.isnan(trainer.best_test_success) else
-                    f"F_T {row['fitness_max']:.0f}")
-            bar.advance(1, info)
+            bar.advance(1, "" if math.isnan(trainer.best_test_success) else
+                        f"x* test F_T {trainer.best_test_fitness:.0f}  "
+                        f"SR {trainer.best_test_success:.0%}")
             if g % t.test_every == 0:
                 log.write()
                 if not show_bar and not quiet:
                     stderr.print(f"generation {g}/{t.generations}  env steps "
-                                 f"{trainer.env_steps}  best F_T {row['fitness_max']:.0f}  "
+                                 f"{trainer.env_steps}  test F_T {row['test_fitness']:.0f}  "
                                  f"test SR {row['test_success_rate']:.2%}  "
                                  f"({trainer.wall_time:.0f} s)", highlight=False)
             if g % t.checkpoint_every == 0:

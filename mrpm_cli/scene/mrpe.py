@@ -168,30 +168,31 @@ class MRPE:
         actions: (B, n_def, 5), (up, down, left, right, stop) in [0, 1]. Returns the new
         state, the observation (B, n_def, 10N) and the step's events.
         """
-        cfg, nd, dt = self.cfg, self.n_def, self.dtype
+        cfg, nd, dtype = self.cfg, self.n_def, self.dtype
         step = state.step + 1
         p0 = state.pos.permute(2, 1, 0)  # (2, N, B)
         v0 = state.vel.permute(2, 1, 0)
         run0 = state.running.T  # (N, B) bool
         active = run0 & ~state.ended[None]  # agents that take part in this step
-        act = active.to(dt)
+        takes_part = active.to(dtype)  # 1 for the agents that move this step
 
         nearest = self._nearest(p0, active[nd:])  # (n_def, B)
 
-        # Eq. 1 for every agent; done agents (act = 0) keep their position and velocity.
+        # Eq. 1 for every agent; done agents (takes_part = 0) keep their position and velocity.
         acc = torch.cat([self._defender_accel(actions), self._intruder_accel(state, p0, v0,
                                                                              run0, step)], 1)
         vel = cclip_norm(v0 + acc * cfg.dt, self._v_max)
         pos = p0 + vel * cfg.dt
-        inside = ((pos >= 0) & (pos <= cfg.arena)).to(dt)  # walls: clip, zero that component
+        inside = ((pos >= 0) & (pos <= cfg.arena)).to(dtype)  # walls: clip, zero that component
         pos = pos.clamp(0.0, cfg.arena)
         vel = vel * inside
-        pos = p0 + act * (pos - p0)
-        vel = v0 + act * (vel - v0)
+        pos = p0 + takes_part * (pos - p0)
+        vel = v0 + takes_part * (vel - v0)
 
         # Collisions over the whole step between agents running at its start.
         dmin = cswept_min_distance(p0, pos)  # (N, N, B)
-        hit = (dmin <= cfg.d_col).to(dt) * act[:, None] * act[None] * self._not_self
+        hit = ((dmin <= cfg.d_col).to(dtype) * takes_part[:, None] * takes_part[None]
+               * self._not_self)
         int_damaged = hit[nd:].amax(1) > 0  # (M, B)
         def_damaged = hit[:nd, :nd].amax(1) > 0  # (n_def, B)
         by_def = hit[:nd, nd:]  # (n_def, M, B)
@@ -206,7 +207,7 @@ class MRPE:
 
         done_now = torch.cat([def_damaged, int_damaged | arrived], 0)  # (N, B)
         running = run0 & ~done_now
-        vel = vel * (~done_now).to(dt)
+        vel = vel * (~done_now).to(dtype)
 
         credit = (credited[None] == torch.arange(nd, device=self.device)[:, None, None]) \
             & intercepted[None]  # (n_def, M, B)
@@ -252,13 +253,13 @@ class MRPE:
                   ) -> torch.Tensor:
         """p_i for every defender, batch-last: (n_def, 5N, B), [chi_i, chi_ij for j in others],
         chi = [rho/b_c, v/v_max_def, Run]; done agents j contribute zeros."""
-        nd, n, dt = self.n_def, self.n, self.dtype
-        run = running.to(dt)  # (N, B)
+        nd, n, dtype = self.n_def, self.n, self.dtype
+        run = running.to(dtype)  # (N, B)
         kin = torch.stack([pos[0] / self.cfg.arena, pos[1] / self.cfg.arena,
                            vel[0] / self.cfg.def_v_max, vel[1] / self.cfg.def_v_max], 1)  # (N, 4, B)
         own = kin[:nd]  # (n_def, 4, B)
         other_run = run[self._others]  # (n_def, N-1, B)
-        out = torch.empty(nd, n, 5, pos.shape[-1], dtype=dt, device=self.device)
+        out = torch.empty(nd, n, 5, pos.shape[-1], dtype=dtype, device=self.device)
         out[:, 0, :4] = own
         out[:, 0, 4] = run[:nd]
         out[:, 1:, :4] = (kin[self._others] - own[:, None]) * other_run[:, :, None]

@@ -1,0 +1,110 @@
+"""MAPPO and IPPO (``--method mappo`` / ``ippo``; ``learners/ppo.py``).
+
+An iteration (a row of metrics.h5, counted as a generation) plays ``ppo.episodes`` fresh
+training episodes to their end with the stochastic policy, all in one scene batch; the
+rewards of the configured variant (r_rev is known once an episode has ended), the
+critics' values of every step and GAE(lambda) give advantages and returns; then
+``ppo.epochs`` passes of minibatch steps update actor and critics. A dead defender's
+steps are masked out of every loss. x* is the noise-free team sigmoid(mean).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ...config import Config
+from ...policies.features import ObservationFeatures
+from ...rewards import variant_reward
+from ..ppo import PPO
+from ..protocol import Act, Played, episode_columns, episode_metrics
+from ..returns import gae
+
+
+class PPOLearner:
+    """MAPPO (centralised critics) or IPPO (each defender's critic on its own inputs)."""
+
+    columns = episode_columns("pg", "the policy's stochastic training episodes") | {
+        "action_std": "the policy's mean standard deviation (pre-sigmoid)",
+        "critic_loss": "mean value loss over the iteration's minibatch steps",
+        "actor_loss": "mean clipped-surrogate loss over the iteration's minibatch steps",
+        "entropy": "mean entropy of the policy over the iteration's minibatch steps",
+        "approx_kl": "mean approximate KL divergence from the rollout's policy over the "
+                     "iteration's minibatch steps",
+        "clip_fraction": "mean share of clipped probability ratios over the iteration's "
+                         "minibatch steps",
+    }
+    records = True
+
+    def __init__(self, cfg: Config, device: torch.device, features: ObservationFeatures,
+                 generator: torch.Generator):
+        self.cfg, self.features, self.generator = cfg, features, generator
+        self.fresh_episodes = cfg.ppo.episodes
+        self.ppo = PPO(cfg.scene, cfg.net, cfg.ppo, cfg.train.method == "mappo", features,
+                       device, generator)
+        self._samples: list[Tensor] = []  # this generation's pre-sigmoid samples, per step
+
+    def episode_seeds(self, fresh: Tensor) -> Tensor:
+        return fresh
+
+    def policy(self) -> Act:
+        """A Gaussian sample of pre-sigmoid values per defender (kept for ``learn``),
+        sigmoid, and the turn into the world frame."""
+        self._samples = []
+
+        def act(x: Tensor, frame: Tensor | None) -> Tensor:
+            u = self.ppo.actor.sample(x, self.generator)
+            self._samples.append(u)
+            return self.features.commands.to_world(torch.sigmoid(u), frame)
+
+        return act
+
+    def learn(self, played: Played) -> tuple[dict[str, float | Tensor], int]:
+        batch = self._batch(played)
+        stats, steps = self.ppo.update(batch, self.generator,
+                                       self.learning_rate(played.generation, played.env_steps))
+        return (episode_metrics(played.results, slice(None), "pg")
+                | {"action_std": float(self.ppo.actor.std().detach().mean())}
+                | {k: stats.get(k, float("nan")) for k in
+                   ("critic_loss", "actor_loss", "entropy", "approx_kl", "clip_fraction")}), steps
+
+    def _batch(self, played: Played) -> dict[str, Tensor]:
+        """Every (episode, step) with a live defender as one row of the update's samples."""
+        p, terms, rec = self.cfg.ppo, played.results.terms, played.results.record
+        x = played.stacked_inputs(self.features)[0]  # (B, K+1, n_def, F)
+        u = torch.stack(self._samples, 1)  # (B, K, n_def, 5)
+        live = terms.mask  # (B, K, n_def): defender i acted at step k
+        rows = live.any(-1)  # (B, K)
+        # V where a defender acts, and one step after (the bootstrap): not on finished episodes
+        none = torch.zeros_like(rows[:, :1])
+        needed = torch.cat([rows, none], 1) | torch.cat([none, rows], 1)  # (B, K+1)
+        values = x.new_zeros(x.shape[:-1])  # (B, K+1, n_def)
+        values[needed] = self.ppo.values(x[needed])
+        reward = variant_reward(terms, self.cfg.reward.variant)
+        adv, ret = gae(reward, values, rec.terminal, live, p.gamma, p.gae_lambda)
+        xs = x[:, :-1][rows]
+        with torch.no_grad():
+            logp = self.ppo.actor.log_prob(self.ppo.actor.mean(xs), u[rows])
+        return {"x": xs, "u": u[rows], "logp": logp, "adv": adv[rows], "ret": ret[rows],
+                "value": values[:, :-1][rows], "mask": live[rows].float()}
+
+    def learning_rate(self, generation: int, env_steps: int) -> float:
+        """ppo.lr, annealed linearly to 0 over the run's budget with ppo.anneal_lr: the
+        larger of the fractions of train.generations and train.max_env_steps done (not of
+        train.max_minutes, which would make runs depend on the machine's speed)."""
+        p, t = self.cfg.ppo, self.cfg.train
+        if not p.anneal_lr:
+            return p.lr
+        done = generation / t.generations
+        if t.max_env_steps > 0:
+            done = max(done, env_steps / t.max_env_steps)
+        return p.lr * max(1.0 - done, 0.0)
+
+    def candidates(self) -> Tensor:
+        return self.ppo.actor.team_flat()[None]
+
+    def state_dict(self) -> dict:
+        return {"ppo": self.ppo.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.ppo.load_state_dict(state["ppo"])
