@@ -77,12 +77,12 @@ class DELearner:
         """DE selection on the parents' and trials' episodes (the batch's first
         ``n_episodes``); the survivors' fitness becomes ``fitness`` and their member
         fitness ``member_fitness`` (n_p, n_def)."""
-        P, K, n = self.n_parents, self.episodes_per_team, self.n_episodes
-        fit = res.team_fitness[:n].reshape(2 * P, K).mean(1)
-        member = res.member_fitness[:n].reshape(2 * P, K, self.n_def).mean(1)
-        accept = de.accept(fit[:P], fit[P:])
-        self.pop, self.fitness = de.tell(self.pop, fit[:P], self.trial, fit[P:])
-        self.member_fitness = torch.where(accept[:, None], member[P:], member[:P])
+        parents, n = self.n_parents, self.n_episodes  # teams 0..parents-1, then the trials
+        fit = res.team_fitness[:n].reshape(2 * parents, -1).mean(1)  # over each team's K
+        member = res.member_fitness[:n].reshape(2 * parents, -1, self.n_def).mean(1)
+        accept = de.accept(fit[:parents], fit[parents:])
+        self.pop, self.fitness = de.tell(self.pop, fit[:parents], self.trial, fit[parents:])
+        self.member_fitness = torch.where(accept[:, None], member[parents:], member[:parents])
         return {"pop_fitness_max": float(self.fitness.max()),
                 "pop_fitness_mean": float(self.fitness.mean()),
                 "pop_member_fitness_max": self.member_fitness.amax(0).cpu(),
