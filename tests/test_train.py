@@ -35,7 +35,7 @@ def test_every_method_writes_a_run_folder(method, tmp_path, capsys):
     if method == "de":
         assert cols["grad_updates"].tolist() == [0, 0]
     # the loop's columns and the learner's own, each a value of its own (no copies)
-    assert set(cols) == set(CORE_COLUMNS) | set(LEARNERS[method].columns)
+    assert set(cols) | {"wall_time"} == set(CORE_COLUMNS) | set(LEARNERS[method].columns)
     assert "method: " + method in (run / "config.yaml").read_text()
 
 

@@ -64,7 +64,7 @@ class ObservationFeatures(nn.Module):
         self.sort_intruders, self.polar_inputs = bool(sort_intruders), bool(polar_inputs)
         self.ego_frame = bool(ego_frame)
         if velocity_gain is not None and not self.ego_frame:
-            raise ValueError("velocity commands need an ego frame and a positive gain")
+            raise ValueError("velocity commands need an ego frame")
         self.commands = CommandFrames(velocity_gain)  # the actors' commands to the world frame
         self.frame_dim = self.commands.dim if self.ego_frame else 0  # values per frame
         # the ego frame's own position is taken from the region's centre (normalised, rho_c / b_c)
