@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from mrpm_cli.config import build_config  # noqa: E402
 from mrpm_cli.evaluation import evaluate_policy  # noqa: E402
-from mrpm_cli.policies.scripted import make_scripted  # noqa: E402
+from mrpm_cli.evaluation import scripted_policy  # noqa: E402
 
 
 def main() -> None:
@@ -45,7 +45,7 @@ def main() -> None:
         cfg = build_config(case, case=case)
         for name in args.names.split(","):
             def make(env, name=name):
-                return make_scripted(name, cfg.scene)
+                return scripted_policy(name, cfg)
             evaluate_policy(cfg, make, 64, 0, dev, quiet=True)  # warm-up
             t0, c0 = time.perf_counter(), time.process_time()
             summary, _ = evaluate_policy(cfg, make, args.episodes, 0, dev, quiet=True)

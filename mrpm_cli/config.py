@@ -342,6 +342,19 @@ class EvalConfig:
 
 
 @dataclass(frozen=True)
+class ScriptedConfig:
+    """The scripted defenders' settings (docs/baselines.md)."""
+
+    # a YAML file of assign's settings and lookahead's variants (policies/settings.py); "":
+    # the case's own presets/scripted/<NvM>.yaml, or presets/scripted/default.yaml
+    settings: str = ""
+    replan_every: int = 0  # lookahead re-plans every this many steps (0: at the first only)
+
+    def validate(self) -> None:
+        _require(self.replan_every >= 0, "scripted.replan_every must not be negative")
+
+
+@dataclass(frozen=True)
 class Config:
     """One experiment: every section, resolved."""
 
@@ -353,6 +366,7 @@ class Config:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    scripted: ScriptedConfig = field(default_factory=ScriptedConfig)
 
     def validate(self) -> "Config":
         """The one check of every value (presets, overrides, stored run configs): numbers

@@ -23,13 +23,14 @@ EPISODE_COLUMNS = ("seed", "success", "damaged_intruders", "arrived_intruders",
                    "team_reward_full", "team_reward", "member_fitness")
 
 
-def scripted_policy(name: str, scene_cfg):
-    """The scripted defender ``name`` for the scene, or ConfigError (one line) when it
-    cannot play it (``assign`` enumerates its plans and refuses cases with too many)."""
-    from .policies.scripted import make_scripted
+def scripted_policy(name: str, cfg: Config):
+    """The scripted defender ``name`` for ``cfg`` (its scene and scripted settings), or
+    ConfigError (one line) when it cannot play it (``assign`` enumerates its plans and
+    refuses cases with too many; a settings file with an unknown or invalid value)."""
+    from .policies.scripted import scripted_for
 
     try:
-        return make_scripted(name, scene_cfg)
+        return scripted_for(name, cfg)
     except (KeyError, ValueError) as exc:
         raise ConfigError(str(exc).strip("'\"")) from None
 

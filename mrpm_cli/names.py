@@ -9,4 +9,4 @@ import circle). tests/test_names.py checks that each table carries exactly these
 
 METHODS = ("mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo")  # learners (learners/)
 VARIANTS = ("full", "u", "ur", "uc")  # reward variants of MRPM-II (rewards.VARIANTS)
-SCRIPTED = ("static", "drift", "greedy", "assign")  # scripted defenders (policies/scripted.SCRIPTED)
+SCRIPTED = ("static", "drift", "greedy", "assign", "lookahead")  # scripted defenders (policies/scripted.SCRIPTED)

@@ -38,7 +38,7 @@ def failures(
     match it)."""
     from .. import rng
     from ..diagnostics import failure_table
-    from ..policies.scripted import make_scripted
+    from ..evaluation import scripted_policy
     from ..runs.training import best_team_policy, load_run_config
     from ..scene import MRPE
 
@@ -54,7 +54,7 @@ def failures(
         case = f"{first.n_def}v{first.n_int}"
     cfg = load_config(preset, case, overrides)
     dev = setup_compute(device, threads)
-    policies = {name: (cfg, make_scripted(name, cfg.scene)) for name in names}
+    policies = {name: (cfg, scripted_policy(name, cfg)) for name in names}
     for run in runs:
         run_cfg, policy = best_team_policy(run, dev, overrides or ())
         if (run_cfg.scene.n_def, run_cfg.scene.n_int) != (cfg.scene.n_def, cfg.scene.n_int):

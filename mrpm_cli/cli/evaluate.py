@@ -70,7 +70,7 @@ def evaluate(
         cfg = load_config(preset, case, overrides)
         name, kind = baseline, "evaluate-baseline"
         folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}"
-        scripted = scripted_policy(baseline, cfg.scene)  # built once, played once
+        scripted = scripted_policy(baseline, cfg)  # built once, played once
 
         def make_policy(env):
             return scripted

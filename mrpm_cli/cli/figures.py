@@ -105,7 +105,7 @@ def replay(
         teams.append((run.name, policy))
     cfg = cfg or load_config(preset, case, overrides)
     with_eval(cfg, seed=seed)  # --seed checked as eval.seed
-    teams += [(name, scripted_policy(name, cfg.scene)) for name in names]
+    teams += [(name, scripted_policy(name, cfg)) for name in names]
     suffix = f"-ep{episode}" + (f"-s{seed}" if seed else "")
     if out is not None:
         target = out

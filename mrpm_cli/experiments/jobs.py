@@ -146,7 +146,7 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1,
     t0 = time.perf_counter()
     result: dict = {"job": job.to_dict(), "name": job.name, "run": shown}
     if job.scripted:
-        policy = scripted_policy(job.method, cfg.scene)
+        policy = scripted_policy(job.method, cfg)
         with claim_folder(folder, "evaluate-baseline") as folder:
             result["eval"] = evaluate_into(folder, cfg, lambda env: policy, job.name,
                                            job.episodes, job.eval_seed, dev, quiet=True)

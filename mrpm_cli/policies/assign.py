@@ -13,18 +13,32 @@ docstring; the intercept-time geometry in ``intercept.py``.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
+from dataclasses import dataclass
 
 import torch
 
 from ..config import SceneConfig
 from ..scene.geometry import clip_norm, cnorm, norm2 as _norm, unit
-from .defenders import Scripted
+from .defenders import Scripted, recall
 from .intercept import (BIG as _BIG, accel_to_action, cdot, cunit, dot as _dot, fill as _fill,
                         intercept_time, intercept_time_cf, select)
 
-__all__ = ["Assign"]
+__all__ = ["Assign", "Decision"]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What ``assign`` decides for each defender at one step, (B, n_def, ...): the intruder
+    it goes for (-1: none running), the hold radius of its mode (0: pursue now; > 0: hold
+    on the target's line at that radius from the centre, then strike) and the acceleration
+    it flies (B, n_def, 2), before the scene's clip to a_max."""
+
+    target: torch.Tensor
+    hold_radius: torch.Tensor
+    accel: torch.Tensor
 
 
 def _sequence_tree(m: int, max_len: int):
@@ -251,92 +265,97 @@ class Assign(Scripted):
         return torch.where(k > 0, t0 + frac * (t1 - t0), t1)
 
     # -------------------------------------------------------------- the plan
-    def _plan(self, dp, dv, dalive, q, u, arrive, irun, prev_targets):
+    def _plan(self, def_pos, def_vel, def_alive, start, velocity, arrival, running,
+              prev_targets):
         """The best plan: per defender the first running intruder of its chain (B, n_def),
         -1 where the chain has none, and the index of that leg's mode (B, n_def), into
         approach_speeds then hold_radii. Tensors are laid out sequence-first, batch-last,
         (n_k, n_modes, n_def, B), vectors component-first (2, n_k, n_modes, n_def, B), so
         that the tree and plan gathers copy whole rows and every kernel runs over the
         contiguous batch (intercept.py)."""
-        b = dp.shape[0]
+        b = def_pos.shape[0]
         nd = self.nd
         vm, am = self.cfg.def_v_max, self.cfg.def_a_max
-        lv, plan_seq, plan_rows, modes, _ = self._tables(dp.device, dp.dtype)
-        ns = modes.shape[0]
-        sp = modes[None, :, 0, None, None]  # (1, n_modes, 1, 1): cruise speed
-        hr = modes[None, :, 1, None, None]  # hold radius, 0: no hold
-        center = self._center(dp)[:, None, None, None, None]  # (2, 1, 1, 1, 1)
-        qT, uT = q.permute(2, 1, 0), u.permute(2, 1, 0)  # (2, M, B)
-        aT, rT = arrive.T, irun.T  # (M, B)
-        alive = dalive.T[None, None]  # (1, 1, nd, B)
-        shape0 = (1, ns, nd, b)
-        pos = [dp.permute(2, 1, 0)[:, None, None].expand(2, *shape0)]
-        vel = [dv.permute(2, 1, 0)[:, None, None].expand(2, *shape0)]
-        t = [torch.zeros(shape0, device=dp.device, dtype=dp.dtype)]
+        levels, plan_seq, plan_rows, modes, _ = self._tables(def_pos.device, def_pos.dtype)
+        n_modes = modes.shape[0]
+        cruise = modes[None, :, 0, None, None]  # (1, n_modes, 1, 1): cruise speed
+        hold_r = modes[None, :, 1, None, None]  # hold radius, 0: no hold
+        center = self._center(def_pos)[:, None, None, None, None]  # (2, 1, 1, 1, 1)
+        start_cf, vel_cf = start.permute(2, 1, 0), velocity.permute(2, 1, 0)  # (2, M, B)
+        arrive_m, running_m = arrival.T, running.T  # (M, B)
+        alive = def_alive.T[None, None]  # (1, 1, nd, B)
+        shape0 = (1, n_modes, nd, b)
+        pos = [def_pos.permute(2, 1, 0)[:, None, None].expand(2, *shape0)]
+        vel = [def_vel.permute(2, 1, 0)[:, None, None].expand(2, *shape0)]
+        t = [torch.zeros(shape0, device=def_pos.device, dtype=def_pos.dtype)]
         slack = [torch.full_like(t[0], _BIG)]
         # Sums of interception times only where they are scored (total_weight != 0).
         total = [torch.zeros_like(t[0])] if self.total_weight != 0 else None
-        first = [torch.full(shape0, -1, device=dp.device, dtype=torch.long)]
+        first = [torch.full(shape0, -1, device=def_pos.device, dtype=torch.long)]
         for k in range(1, self._max_len + 1):
-            parent, last = lv[k]
-            p0, w0, t0 = pos[-1][:, parent], vel[-1][:, parent], t[-1][parent]
-            f0 = first[-1][parent]
-            qj, uj = qT[:, last][:, :, None, None], uT[:, last][:, :, None, None]  # (2,n_k,1,1,B)
-            aj, rj = aT[last][:, None, None], rT[last][:, None, None]  # (n_k, 1, 1, B)
+            parent, last = levels[k]
+            pos_prev, vel_prev, t_prev = pos[-1][:, parent], vel[-1][:, parent], t[-1][parent]
+            first_prev = first[-1][parent]
+            # intruder j = ``last`` of each sequence: (2, n_k, 1, 1, B) and (n_k, 1, 1, B)
+            start_j, vel_j = start_cf[:, last][:, :, None, None], vel_cf[:, last][:, :, None, None]
+            arrive_j, running_j = arrive_m[last][:, None, None], running_m[last][:, None, None]
             if k == 1 and self._one_speed:
                 # Every chain's first leg, from the defenders' own state at the one cruise
                 # speed of every mode: the same for every mode, computed once.
-                speed = sp[:, :1]
-                tau, aim = self._cleg(qj + uj * t0[:, :1] - p0[:, :, :1], uj, w0[:, :, :1],
-                                      speed, self.plan_coast_iters)
+                speed = cruise[:, :1]
+                tau, aim = self._cleg(start_j + vel_j * t_prev[:, :1] - pos_prev[:, :, :1], vel_j,
+                                      vel_prev[:, :, :1], speed, self.plan_coast_iters)
                 lead = True
             else:
-                lead = f0 < 0  # this is the chain's first running leg: the mode applies
-                speed = select(lead, sp, vm)
-                tau, aim = self._cleg(qj + uj * t0 - p0, uj, w0, speed, self.plan_coast_iters)
+                lead = first_prev < 0  # this is the chain's first running leg: the mode applies
+                speed = select(lead, cruise, vm)
+                tau, aim = self._cleg(start_j + vel_j * t_prev - pos_prev, vel_j, vel_prev, speed,
+                                      self.plan_coast_iters)
             more = k < self._max_len  # the last level's end points and velocities go unused
             if more:
                 w_new = cunit(aim) * speed
             if self.hold_radii:
                 # Hold: wait at rest on the intruder's line, hold_radius from the centre,
                 # and strike when it comes; feasible if the defender is there in time.
-                t_hold = (cnorm(qj - center) - hr) / self.cfg.int_v_max  # (n_k, nm, 1, B)
-                x_rel = qj + uj * t_hold - p0
+                t_hold = (cnorm(start_j - center) - hold_r) / self.cfg.int_v_max  # (n_k, nm, 1, B)
+                x_rel = start_j + vel_j * t_hold - pos_prev
                 # To a fixed point: (distance + turning loss) / v_max, then braking to rest.
-                turn = vm * cunit(x_rel) - w0
+                turn = vm * cunit(x_rel) - vel_prev
                 t_ready = (cnorm(x_rel) + cdot(turn, turn) / (2 * am)) / vm
-                t_ready = t0 + t_ready + vm / (2 * am)
-                hold = (hr > 0) & (t_hold > 0) & (t_ready <= t_hold)
+                t_ready = t_prev + t_ready + vm / (2 * am)
+                hold = (hold_r > 0) & (t_hold > 0) & (t_ready <= t_hold)
                 if lead is not True:
                     hold = lead & hold
-                tau = select(hold, t_hold + self.strike_time - t0, tau)
+                tau = select(hold, t_hold + self.strike_time - t_prev, tau)
                 if more:
                     aim = select(hold, x_rel, aim)
                     w_new = w_new * (~hold).to(w_new.dtype)
-            shape = (*t0.shape[:1], ns, nd, b)
-            rj = rj.expand(shape)
+            shape = (*t_prev.shape[:1], n_modes, nd, b)
+            running_j = running_j.expand(shape)
             tau = tau.expand(shape)
-            m = rj.to(tau.dtype)  # the masks as products: torch.where is slow (select)
-            t_new = t0 + tau * m  # t0 where the intruder is done
-            s_new = select(rj, aj - t_new, _BIG)
-            s_new = select(alive | ~rj, s_new, -_BIG)
+            live = running_j.to(tau.dtype)  # the masks as products: torch.where is slow (select)
+            t_new = t_prev + tau * live  # t_prev where the intruder is done
+            s_new = select(running_j, arrive_j - t_new, _BIG)
+            s_new = select(alive | ~running_j, s_new, -_BIG)
             if more:
-                pos.append(p0 + aim * m)
-                vel.append(select(rj, w_new, w0))
+                pos.append(pos_prev + aim * live)
+                vel.append(select(running_j, w_new, vel_prev))
             t.append(t_new)
             slack.append(torch.minimum(slack[-1][parent], s_new))
             if total is not None:
-                total.append(total[-1][parent] + t_new * m)
-            first.append(torch.where((f0 < 0) & rj, last[:, None, None, None].expand_as(f0), f0))
+                total.append(total[-1][parent] + t_new * live)
+            first.append(torch.where((first_prev < 0) & running_j,
+                                     last[:, None, None, None].expand_as(first_prev), first_prev))
         # Per sequence, the best first-leg mode by the sequence's own score (the first of
         # equals, as argmax; a loop over the few modes: argmax over a middle axis is slow).
-        series = [torch.cat(x, 0) for x in (slack, t, total) if x is not None]  # (S, ns, nd, B)
+        # (S, n_modes, nd, B) per series
+        series = [torch.cat(x, 0) for x in (slack, t, total) if x is not None]
         own = series[0].clamp(max=self.slack_cap) - self.makespan_weight * series[1]
         if total is not None:
             own = own - self.total_weight * series[2]
         best_own, mode_s = own[:, 0], torch.zeros_like(first[0][0, 0]).expand_as(own[:, 0])
         chosen = [x[:, 0] for x in series]
-        for j in range(1, ns):
+        for j in range(1, n_modes):
             better = own[:, j] > best_own
             best_own = select(better, own[:, j], best_own)
             mode_s = torch.where(better, j, mode_s)
@@ -361,12 +380,19 @@ class Assign(Scripted):
         best = score.argmax(0)  # (B,)
         self.last_worst_slack = worst.gather(0, best[None])[0]
         seq = plan_seq[best].T  # (nd, B)
-        d_idx = torch.arange(nd, device=dp.device)[:, None]
-        b_idx = torch.arange(b, device=dp.device)[None]
+        d_idx = torch.arange(nd, device=def_pos.device)[:, None]
+        b_idx = torch.arange(b, device=def_pos.device)[None]
         return first_s[seq, d_idx, b_idx].T, mode_s[seq, d_idx, b_idx].T
 
     # -------------------------------------------------------------- control
     def __call__(self, state, obs):
+        return accel_to_action(self.decide(state).accel, self.cfg.def_a_max)
+
+    def decide(self, state) -> Decision:
+        """This step's decision per defender: its target, its mode and its acceleration.
+        Re-planned every step; the previous step's targets (for ``keep_bonus``) are
+        recalled per episode by its seed, so a batch that drops finished episodes, or plays
+        them in another order, flies the same."""
         cfg = self.cfg
         vm, am = cfg.def_v_max, cfg.def_a_max
         dp, dv, dalive, ip, iv, irun = self._split(state)
@@ -375,10 +401,10 @@ class Assign(Scripted):
         q, u, arrive = self._intruder_model(ip, iv, center)
         prev = None
         mem = self._memory
-        if (mem is not None and mem[1] + 1 == state.step and mem[0].shape == state.seeds.shape
-                and bool((mem[0] == state.seeds).all())):
-            prev = torch.where(irun.gather(1, mem[2].clamp(min=0)), mem[2],
-                               torch.full_like(mem[2], -1))
+        if self.keep_bonus != 0 and mem is not None and mem[1] + 1 == state.step:
+            mem_seeds, _, mem_targets = mem
+            prev = recall(mem_seeds, mem_targets, state.seeds, -1)
+            prev = torch.where(irun.gather(1, prev.clamp(min=0)), prev, torch.full_like(prev, -1))
         targets, mode = self._plan(dp, dv, dalive, q, u, arrive, irun, prev)
         self._memory = (state.seeds, state.step, targets)
         modes = self._tables(dp.device, dp.dtype)[3]
@@ -432,7 +458,17 @@ class Assign(Scripted):
             dist_g, vm)) * irun.any(-1)[:, None, None]
         acc = torch.where(has[..., None], a_chase, self._velocity_control(v_guard, dv, am))
         acc = self._separate(acc, dp, dv, dalive)
-        return accel_to_action(acc, am)
+        return Decision(target=targets, hold_radius=hold_r, accel=acc)
+
+    def simulation_copy(self, seed_map) -> "Assign":
+        """A copy that plays a simulated continuation of this one's episodes, whose seeds
+        are ``seed_map(seeds)``: it recalls this one's previous targets under the mapped
+        seeds, and leaves this one's memory as it is."""
+        twin = copy.copy(self)
+        if self._memory is not None:
+            seeds, step, targets = self._memory
+            twin._memory = (seed_map(seeds), step, targets)
+        return twin
 
     def _separate(self, acc, dp, dv, dalive):
         cfg = self.cfg

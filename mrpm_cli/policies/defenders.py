@@ -24,7 +24,24 @@ from ..config import SceneConfig
 from ..scene.geometry import clip_norm, norm2 as _norm, unit
 from .intercept import accel_to_action, lead_time
 
-__all__ = ["Drift", "Greedy", "Scripted", "Static"]
+__all__ = ["Drift", "Greedy", "Scripted", "Static", "recall"]
+
+
+def recall(keys: torch.Tensor, values: torch.Tensor, seeds: torch.Tensor,
+           missing: int | float) -> torch.Tensor:
+    """``values`` (K, ...) stored per episode seed ``keys`` (K,), looked up for ``seeds``
+    (B,); ``missing`` where a seed has none. A scripted policy's memory of the last step,
+    valid when the batch has dropped finished episodes or is another subset of the
+    episodes (a batch's seeds are distinct)."""
+    if keys.shape == seeds.shape and bool((keys == seeds).all()):
+        return values
+    order = keys.argsort()
+    at = torch.searchsorted(keys[order], seeds).clamp(max=keys.shape[0] - 1)
+    row = order[at]
+    found = keys[row] == seeds
+    out = values[row]
+    fill = torch.full_like(out, missing)
+    return torch.where(found.reshape(-1, *([1] * (out.dim() - 1))), out, fill)
 
 
 class Scripted:

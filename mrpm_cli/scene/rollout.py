@@ -52,17 +52,19 @@ class EpisodeRecord:
     running: torch.Tensor  # (B, K+1, N) bool
 
 
-def play(env: MRPE, policy: Policy, seeds: torch.Tensor, reward: RewardConfig,
-         keep_terms: bool = False, record: bool = False, compact: bool = False
-         ) -> EpisodeResults:
+def play(env: MRPE, policy: Policy, seeds: torch.Tensor | None, reward: RewardConfig,
+         keep_terms: bool = False, record: bool = False, compact: bool = False,
+         start: tuple[SceneState, torch.Tensor] | None = None) -> EpisodeResults:
     """Play one batch of episodes to the end (all done, or T) and summarise them.
     ``keep_terms`` keeps every reward term per step; ``record`` every step's observations,
     actions and positions (``EpisodeResults.record``). ``compact`` drops finished episodes
     from the batch as it goes (same results, fewer steps computed); it needs a policy that
-    takes any batch size and cannot be combined with ``record``."""
+    takes any batch size and cannot be combined with ``record``. ``start``: a (state,
+    observation) to continue from instead of the episodes of ``seeds`` from their start
+    (the rewards of the steps before it are then 0)."""
     cfg: SceneConfig = env.cfg
     nd = env.n_def
-    state, obs = env.reset(seeds)
+    state, obs = env.reset(seeds) if start is None else start
     b, steps = state.seeds.shape[0], cfg.n_steps
     # Per-step reward inputs of every episode; rows of finished episodes stay 0 / masked.
     usual = torch.zeros(b, steps, nd, dtype=env.dtype, device=env.device)
