@@ -7,10 +7,11 @@
    below, beside `assign`'s current settings for the case and the settings listed in
    ``KNOWN``, and plays each on ``--episodes`` training episodes (run seed ``--seed``,
    episodes 0..E-1): every one on the first ``--screen``, those within 3 points of the
-   current settings there on all, the others only where the current settings lose.
+   current settings there on all, the others only where the default (step 2) loses.
 2. The best single setting there is played beside the current one on ``--check-episodes``
    other training episodes (E..E+C-1); it becomes `assign`'s default when its SR beats the
-   current one's by more than both 95 % intervals (their Wilson intervals do not overlap).
+   current one's by more than both 95 % intervals (each SR outside the other's Wilson
+   interval).
 3. Greedy cover: `assign`'s default first, then each time the candidate that wins the most
    episodes not yet won, up to ``--max-variants`` or until none adds an episode.
 
@@ -91,31 +92,32 @@ def wins(env: MRPE, settings: dict, seeds: torch.Tensor, batch: int) -> torch.Te
     return torch.cat(parts)
 
 
-def play_candidates(env: MRPE, cands: list[dict], seeds: torch.Tensor, screen: int,
-                    batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Each candidate's wins (C, E) where they matter, in two stages: every candidate on
-    the first ``screen`` episodes; those within 3 points of the first candidate's SR there
-    on all the others too, the rest only on the episodes the first candidate loses (all
-    that the cover needs; elsewhere their wins read False). Returns the wins, each
-    candidate's SR (over every episode where ``full``, else over the first ``screen``) and
-    ``full`` (C,)."""
+def screen_candidates(env: MRPE, cands: list[dict], seeds: torch.Tensor, screen: int,
+                      batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Every candidate on the first ``screen`` episodes, and those within 3 points of the
+    first candidate's SR there on all the others too: the wins (C, E), False where not
+    played, and which candidates played all (C,)."""
     head, tail = seeds[:screen], seeds[screen:]
-    first = torch.cat([wins(env, cands[0], head, batch), wins(env, cands[0], tail, batch)])
-    lost_tail = (~first[screen:]).nonzero()[:, 0]
-    rows, rates, full = [first], [float(first.float().mean())], [True]
-    for c in cands[1:]:
-        w_head = wins(env, c, head, batch)
-        keep = float(w_head.float().mean()) >= float(first[:screen].float().mean()) - 0.03
-        w_tail = torch.zeros(tail.shape[0], dtype=torch.bool)
-        if keep:
-            w_tail = wins(env, c, tail, batch)
-        elif lost_tail.numel():
-            w_tail[lost_tail] = wins(env, c, tail[lost_tail], batch)
-        w = torch.cat([w_head, w_tail])
-        rows.append(w)
-        rates.append(float(w.float().mean()) if keep else float(w_head.float().mean()))
-        full.append(keep)
-    return torch.stack(rows), torch.tensor(rates), torch.tensor(full)
+    won = torch.zeros(len(cands), seeds.shape[0], dtype=torch.bool)
+    full = torch.zeros(len(cands), dtype=torch.bool)
+    for i, c in enumerate(cands):
+        won[i, :screen] = wins(env, c, head, batch)
+        if i == 0 or float(won[i, :screen].float().mean()) >= float(
+                won[0, :screen].float().mean()) - 0.03:
+            won[i, screen:] = wins(env, c, tail, batch)
+            full[i] = True
+    return won, full
+
+
+def fill_losses(env: MRPE, cands: list[dict], seeds: torch.Tensor, won: torch.Tensor,
+                full: torch.Tensor, first: int, batch: int) -> None:
+    """The candidates not played on every episode, on the episodes candidate ``first``
+    loses (all that the cover needs), in place."""
+    lost = (~won[first]).nonzero()[:, 0]
+    for i in (~full).nonzero()[:, 0].tolist():
+        todo = lost[~won[i, lost]] if lost.numel() else lost
+        if todo.numel():
+            won[i, todo] = wins(env, cands[i], seeds[todo], batch)
 
 
 def greedy_cover(won: torch.Tensor, first: int, max_variants: int) -> list[int]:
@@ -131,6 +133,12 @@ def greedy_cover(won: torch.Tensor, first: int, max_variants: int) -> list[int]:
         chosen.append(best)
         covered |= won[best]
     return chosen
+
+
+def beats(k_new: int, k_old: int, n: int) -> bool:
+    """Whether k_new wins of n beat k_old by more than both 95 % intervals: each SR lies
+    outside the other's Wilson interval."""
+    return k_new / n > wilson_interval(k_old, n)[1] and k_old / n < wilson_interval(k_new, n)[0]
 
 
 def sr_text(k: int, n: int) -> str:
@@ -162,15 +170,17 @@ def main() -> None:
     current = load_settings(cfg)["assign"]
     cands = candidates(current, args.candidates, args.draw_seed)
     seeds = rng.train_seeds(args.seed, 0, args.episodes)
-    won, rates, full = play_candidates(env, cands, seeds, args.screen, args.batch)
+    won, full = screen_candidates(env, cands, seeds, args.screen, args.batch)
     n = args.episodes
+    rates = torch.where(full, won.float().mean(1), won[:, :args.screen].float().mean(1))
     best = int(torch.where(full, rates, torch.full_like(rates, -1.0)).argmax())
     check_seeds = rng.train_seeds(args.seed, n, args.check_episodes)
     m = args.check_episodes
     k_cur = int(wins(env, cands[0], check_seeds, args.batch).sum())
     k_best = k_cur if best == 0 else int(wins(env, cands[best], check_seeds, args.batch).sum())
-    adopt = best != 0 and wilson_interval(k_best, m)[0] > wilson_interval(k_cur, m)[1]
+    adopt = best != 0 and beats(k_best, k_cur, m)
     default = best if adopt else 0
+    fill_losses(env, cands, seeds, won, full, default, args.batch)
     chosen = greedy_cover(won, default, args.max_variants)
     curve = [float(won[chosen[:i + 1]].any(0).float().mean()) for i in range(len(chosen))]
     assign = cands[default]
@@ -206,10 +216,17 @@ def main() -> None:
                 f"# training episodes by more than both 95 % intervals; lookahead.variants: the\n"
                 f"# greedy cover, each over assign's settings. Selection SR of the first k\n"
                 f"# variants: {', '.join(f'{s:.2%}' for s in curve)}\n")
-        text += yaml.safe_dump({"assign": assign, "lookahead": {"variants": variants}},
-                               sort_keys=False, default_flow_style=None)
+        text += yaml.dump({"assign": assign, "lookahead": {"variants": variants}},
+                          Dumper=_NoAliases, sort_keys=False, default_flow_style=None)
         with atomic_write(args.write) as tmp:
             Path(tmp).write_text(text)
+
+
+class _NoAliases(yaml.SafeDumper):
+    """Every list written out in full (no &anchors for lists that the draws share)."""
+
+    def ignore_aliases(self, data):
+        return True
 
 
 def _over(base: dict, settings: dict) -> dict:

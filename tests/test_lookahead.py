@@ -180,3 +180,25 @@ def test_settings_files_are_checked(tmp_path):
             load_settings(bad)
     with pytest.raises(ConfigError, match="no such file"):
         load_settings(build_config("2v3", overrides=["scripted.settings=/nonexistent.yaml"]))
+
+
+def test_cli_refuses_bad_settings_in_one_line(tmp_path, capsys):
+    """A bad variant setting: one line, exit 2, nothing written; lookahead plays through
+    evaluate, compare and diagnose like every scripted defender."""
+    from mrpm_cli.cli.app import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("lookahead: {variants: [{}, {slack_capp: 3}]}")
+    for argv in (["evaluate", "--baseline", "lookahead", "--case", "2v3", "-n", "4"],
+                 ["compare", "--case", "2v3", "--methods", "lookahead", "--seeds", "1"],
+                 ["diagnose", "failures", "--baseline", "lookahead", "--case", "2v3"]):
+        out = tmp_path / "out"
+        code = main(argv + ["--set", f"scripted.settings={bad}", "--out", str(out)]
+                    if argv[0] != "diagnose" else argv + ["--set", f"scripted.settings={bad}"])
+        _, err = capsys.readouterr()
+        assert code == 2, err
+        assert err.count("\n") == 1 and "slack_capp" in err
+        assert not out.exists()
+    assert main(["evaluate", "--baseline", "lookahead", "--case", "1v1", "-n", "4", "-q",
+                 "--out", str(tmp_path / "ok")]) == 0
+    assert (tmp_path / "ok" / "eval.h5").is_file()

@@ -13,6 +13,7 @@ from ..errors import echo
 from ..experiments.executors import EXECUTORS
 from ..experiments.jobs import Job
 from ..experiments.sweep import run_sweep
+from ..evaluation import scripted_policy
 from ..names import METHODS, SCRIPTED, VARIANTS
 from ..paths import check_path
 from ..progress import stderr
@@ -125,6 +126,7 @@ def compare(
         out_jobs = []
         for m in names:
             if m in SCRIPTED:
+                scripted_policy(m, cfg)  # its settings checked before anything is written
                 out_jobs.append(Job(case, m, variant, 0, n, eval_seed, preset, tuple(overrides or ())))
             else:
                 out_jobs += [Job(case, m, variant, s, n, eval_seed, preset, tuple(overrides or ()))
