@@ -202,3 +202,18 @@ def test_cli_refuses_bad_settings_in_one_line(tmp_path, capsys):
     assert main(["evaluate", "--baseline", "lookahead", "--case", "1v1", "-n", "4", "-q",
                  "--out", str(tmp_path / "ok")]) == 0
     assert (tmp_path / "ok" / "eval.h5").is_file()
+
+
+def test_fly_is_assigns_controller_for_its_own_choice():
+    """``Assign.fly`` on the targets and hold radii ``decide`` chose gives decide's
+    acceleration (one approach speed, as the defaults): the controller alone, the one a
+    plan-level action flies."""
+    cfg = build_config("2v3").scene
+    env = MRPE(cfg)
+    policy = Assign(cfg)
+    state, obs = env.reset(rng.train_seeds(0, 0, 32))
+    for _ in range(30):
+        d = policy.decide(state)
+        flown = Assign(cfg).fly(state, d.target, d.hold_radius)
+        assert torch.equal(flown.accel, d.accel) and torch.equal(flown.target, d.target)
+        state, obs, _ = env.step(state, policy(state, obs))

@@ -410,6 +410,29 @@ class Assign(Scripted):
         modes = self._tables(dp.device, dp.dtype)[3]
         speed, hold_r = modes[mode, 0], modes[mode, 1]
         self.last_hold_radius = hold_r  # diagnostics: (B, n_def), 0 where pursuing at once
+        return self._control(state, (q, u, arrive), targets, hold_r, speed)
+
+    def fly(self, state, target: torch.Tensor, hold_radius: torch.Tensor) -> Decision:
+        """``assign``'s controller for a given choice per defender (B, n_def): the intruder
+        it goes for (-1: none, then as ``idle`` says) and its mode, pursue now at the
+        first of ``approach_speeds`` (hold radius 0) or hold on the intruder's line at
+        ``hold_radius`` and strike; no plan enumeration, no scoring. A plan-level action
+        flies through this."""
+        dp, _, _, ip, iv, _ = self._split(state)
+        model = self._intruder_model(ip, iv, self._center(dp))
+        pursue = torch.full_like(hold_radius, self.approach_speeds[0])
+        speed = torch.where(hold_radius > 0, torch.full_like(pursue, self.cfg.def_v_max), pursue)
+        return self._control(state, model, target, hold_radius, speed)
+
+    def _control(self, state, model, targets, hold_r, speed) -> Decision:
+        """The command for targets, hold radii and leg cruise speeds (B, n_def) chosen, on
+        the intruder model (start points, velocities, arrival times)."""
+        cfg = self.cfg
+        vm, am = cfg.def_v_max, cfg.def_a_max
+        dp, dv, dalive, ip, iv, irun = self._split(state)
+        center = self._center(dp)
+        grid = self._tables(dp.device, dp.dtype)[4]
+        q, u, arrive = model
         if self.idle == "chase" and not bool((targets >= 0).all()):
             # Back up: the running intruder this defender reaches first.
             tau, _ = self._leg(q[:, None] - dp[:, :, None], u[:, None], dv[:, :, None], vm)
