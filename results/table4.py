@@ -25,18 +25,23 @@ import numpy as np
 from mrpm_cli.evaluation import wilson_interval
 
 ROOT = Path(__file__).resolve().parent.parent
-SWEEPS = ("results/compare-55min", "results/ablate-2v3-210gen", "results/ablate-3v5-150gen")
+# The first sweep holding a row's (case, method, variant, seed) gives it: results/assign-tuned
+# re-plays `assign` where its per-case defaults changed (presets/scripted/), before the
+# compare sweep's evaluation with the old ones.
+SWEEPS = ("results/ceiling", "results/assign-tuned", "results/compare-55min",
+          "results/ablate-2v3-210gen", "results/ablate-3v5-150gen")
 PAPER = {"2v3": {"mrpm": 0.9702, "mrpm-we": 0.6831, "maddpg": 0.4336, "de": 0.0,
                  "mrpm-ur": 0.6074, "mrpm-uc": 0.1365, "mrpm-u": 0.0},
          "3v5": {"mrpm": 0.9127, "mrpm-we": 0.7226, "maddpg": 0.4049, "de": 0.0,
                  "mrpm-ur": 0.0321, "mrpm-uc": 0.0040, "mrpm-u": 0.0}}
 # Table rows: a learner's name, or MRPM with a reward variant (the ablation)
-METHODS = ("mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo", "assign", "greedy")
+METHODS = ("mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo", "assign", "greedy", "lookahead")
 ABLATION = ("mrpm", "mrpm-ur", "mrpm-uc", "mrpm-u")
 ORDER = METHODS[:6] + ABLATION[1:] + METHODS[6:]
 LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
           "mappo": "MAPPO", "ippo": "IPPO", "mrpm-ur": "MRPM-ur", "mrpm-uc": "MRPM-uc",
-          "mrpm-u": "MRPM-u", "assign": "`assign` (scripted)", "greedy": "`greedy` (scripted)"}
+          "mrpm-u": "MRPM-u", "assign": "`assign` (scripted)", "greedy": "`greedy` (scripted)",
+          "lookahead": "`lookahead` (ceiling: simulates the future)"}
 
 
 def key(row: dict) -> str:
