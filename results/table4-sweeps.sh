@@ -68,3 +68,10 @@ for spec in 2v3:210 3v5:150; do
         --set train.generations=$gens --set train.max_minutes=0 --out results/ablate-$case-${gens}gen
     prune results/ablate-$case-${gens}gen
 done
+
+# 5. The ceiling: lookahead (presets/scripted/, chosen on training episodes by
+#    benchmarks/cover.py) on both cases; and assign again where its per-case default changed
+#    (2v3), so Table 4's assign rows play the current defaults.
+mrpm compare --case 2v3 --case 3v5 --methods lookahead --seeds 1 --jobs 2 --threads 1 -q \
+    --out results/ceiling
+mrpm compare --case 2v3 --methods assign --seeds 1 --jobs 1 --threads 1 -q --out results/assign-tuned
