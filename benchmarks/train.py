@@ -91,7 +91,7 @@ def time_updates(cfg, batches: list[int]) -> list[dict]:
             b = pg.buffer.sample(bs, gen)
             x, fr = pg.features.inputs(raw[idx])
             x2, fr2 = pg.features.inputs(nxt[idx])
-            pg._step(b._replace(inputs=x, next_inputs=x2, frame=fr, next_frame=fr2), gen)
+            pg._step(dataclasses.replace(b, inputs=x, next_inputs=x2, frame=fr, next_frame=fr2), gen)
 
         again = _best(recompute, 3)
         plain = _best(_plain_update(cfg, pg.features.out_dim, bs), 3)
