@@ -2,7 +2,7 @@
 # the interception value (sv_intercept, below). Learner values: the large-batch recipe
 # (docs/learners.md, "Large-batch learner and entity encoder") at a laptop budget of
 # train.max_minutes on a 2-core machine: MRPM 79.24 +- 3.05 % held-out over three seeds
-# (assign 91.99 %). docs/results.md; the trials are in docs/journal.md.
+# (assign 93.79 % with presets/scripted/2v3.yaml). docs/results.md; the trials are in docs/journal.md.
 scene:
   n_def: 2
   n_int: 3

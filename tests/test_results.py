@@ -33,7 +33,7 @@ def test_committed_run_loads_and_its_result_is_consistent(run):
 
 FIELDS = {"case", "method", "variant", "seed", "run", "episodes", "eval_seed", "successes",
           "success_rate", "ci_low", "ci_high", "train_minutes", "env_steps", "grad_updates"}
-TABLE4_SWEEPS = ("compare-55min", "ablate-2v3-210gen", "ablate-3v5-150gen")
+TABLE4_SWEEPS = ("ceiling", "assign-tuned", "compare-55min", "ablate-2v3-210gen", "ablate-3v5-150gen")
 
 
 def identity(result: dict) -> tuple:
