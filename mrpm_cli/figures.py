@@ -112,6 +112,7 @@ def run_label(attrs: dict, group_by: str, with_case: bool = False) -> str:
         return str(attrs["run"])
     method = METHOD_LABELS.get(str(attrs.get("method")), str(attrs.get("method")))
     label = f"{method}-{attrs.get('variant')}" if group_by == "variant" else method
+    label = f"{label} {attrs['grid']}" if attrs.get("grid") else label
     return f"{attrs.get('case')} {label}" if with_case else label
 
 
@@ -120,14 +121,23 @@ def _order(attrs: dict) -> tuple:
     methods = list(METHOD_LABELS)
     method, variant = str(attrs.get("method")), str(attrs.get("variant"))
     return (str(attrs.get("case")), methods.index(method) if method in methods else len(methods),
-            method, VARIANTS.index(variant) if variant in VARIANTS else len(VARIANTS), variant)
+            method, VARIANTS.index(variant) if variant in VARIANTS else len(VARIANTS), variant,
+            attrs.get("grid_index", -1))
 
 
-def group_runs(run_dirs, group_by: str = "auto") -> dict[str, list[tuple[dict, dict]]]:
-    """Runs' (columns, attrs) by curve label, in paper order."""
+def group_runs(run_dirs, group_by: str = "auto", grids: dict | None = None
+               ) -> dict[str, list[tuple[dict, dict]]]:
+    """Runs' (columns, attrs) by curve label, in paper order; ``grids`` (a sweep's grid
+    label per run folder) splits a label by grid point, in the order given."""
     if group_by not in GROUP_BY:
         raise ConfigError(f"unknown grouping '{group_by}' (use {', '.join(GROUP_BY)})")
-    runs = [_read_metrics(Path(r)) for r in run_dirs]
+    grids = {Path(k): v for k, v in (grids or {}).items()}
+    order = list(dict.fromkeys(grids.values()))
+    runs = []
+    for r in run_dirs:
+        cols, attrs = _read_metrics(Path(r))
+        grid = grids.get(Path(r), "")
+        runs.append((cols, attrs | ({"grid": grid, "grid_index": order.index(grid)} if grid else {})))
     if not runs:
         raise ConfigError("no runs to plot")
 
@@ -191,17 +201,18 @@ def _group_curve(runs, choices: tuple[str, ...], x: str, window: int | None):
 
 
 def plot_curves(run_dirs, out: Path, group_by: str = "auto", x: str = "generation",
-                window: int | None = None) -> Path:
+                window: int | None = None, grids: dict | None = None) -> Path:
     """Learning curves of training runs: (a) R_T, (b) best F_T, (c) test success rate, one
     curve per group (mean over seeds, ±std band); ``window`` rows of trailing smoothing
     (default n_rows // 50, 1 = none). ``x``: one x axis, or several separated by commas
-    (one row of panels each, e.g. ``generation,env_steps,wall_time``). Writes ``out``
-    (PNG) and returns it."""
+    (one row of panels each, e.g. ``generation,env_steps,wall_time``). ``grids``: a sweep's
+    grid label per run folder, one curve per grid point. Writes ``out`` (PNG) and returns
+    it."""
     xs = x.split(",")
     for one in xs:
         if one not in X_AXES:
             raise ConfigError(f"unknown x axis '{one}' (use {', '.join(X_AXES)})")
-    groups = group_runs(run_dirs, group_by)
+    groups = group_runs(run_dirs, group_by, grids)
     plt = _pyplot()
 
     fig, grid = plt.subplots(len(xs), 3, figsize=(15, 4.3 * len(xs)), squeeze=False)

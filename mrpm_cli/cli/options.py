@@ -19,6 +19,7 @@ Device = Annotated[str, typer.Option("--device", metavar="DEVICE", help="cpu, cu
 Threads = Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default: torch's choice).")]
 Json = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout instead of a table.")]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no progress lines.")]
+Logger = Annotated[str, typer.Option("--logger", metavar="none|tensorboard", help="Also mirror metrics.h5 live: tensorboard writes every per-generation column to RUN/tensorboard/ against generations, env steps and wall-clock seconds (tensorboard --logdir runs/; pip install 'mrpm[tensorboard]'). metrics.h5 stays the record.")]
 Out = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Run folder to write (default: $MRPM_RUNS_DIR or runs/, then a name from the arguments).")]
 
 

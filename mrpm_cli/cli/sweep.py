@@ -3,6 +3,7 @@ runs into one sweep folder, then a table and learning curves."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -11,14 +12,16 @@ import typer
 from ..config import ConfigError, load_config, with_eval
 from ..errors import echo
 from ..experiments.executors import EXECUTORS
-from ..experiments.jobs import Job
+from ..experiments.grid import parse_grid
+from ..experiments.jobs import Job, read_grid
 from ..experiments.sweep import run_sweep
 from ..evaluation import scripted_policy
 from ..names import METHODS, SCRIPTED, VARIANTS
 from ..paths import check_path
 from ..progress import stderr
 from ..runs.folder import runs_dir
-from .options import Device, Json, Preset, Quiet, Set, emit_json
+from ..runs.loggers import check_logger
+from .options import Device, Json, Logger, Preset, Quiet, Set, emit_json
 
 Cases = Annotated[Optional[list[str]], typer.Option("--case", metavar="NvM", help="Case to run, e.g. 2v3; give it twice (--case 2v3 --case 3v5) for both. Default: the preset's.")]
 Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Training seeds per learned method or variant (seeds FIRST..FIRST+K-1).")]
@@ -30,6 +33,7 @@ SweepThreads = Annotated[Optional[int], typer.Option("--threads", min=1, help="L
 Executor = Annotated[str, typer.Option("--executor", metavar="local|ray", help="local: a process pool on this machine; ray: one Ray task per run (pip install 'mrpm[ray]').")]
 Address = Annotated[Optional[str], typer.Option("--address", metavar="ADDR", help="Ray cluster address (e.g. auto or HOST:6379); default: start a local Ray instance.")]
 Shard = Annotated[Optional[str], typer.Option("--shard", metavar="I/N", help="Run only every N-th job starting at I (0 <= I < N), e.g. one SLURM array task each; no table is written. Run the sweep once more without --shard to gather the table.")]
+Grid = Annotated[Optional[list[str]], typer.Option("--grid", metavar="SECTION.KEY=V1,V2", help="Sweep a setting over values (repeatable: the product of all grid options), for every method and seed; each grid point gets its own runs (folder suffix such as -lr_actor=3e-4), table row and curve.")]
 SweepOut = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Sweep folder (default: $MRPM_RUNS_DIR or runs/, then a name from the arguments). Run again to reuse finished runs.")]
 
 
@@ -44,26 +48,32 @@ def _split(text: str, known: tuple[str, ...], what: str) -> list[str]:
 
 def _sweep(kind: str, cases, labels: list[str], make_jobs, seeds: int, first_seed: int,
            preset, overrides, episodes, eval_seed, jobs, executor, address, out, device,
-           as_json, quiet, by: str, shard: str | None, threads: int | None) -> None:
+           as_json, quiet, by: str, shard: str | None, threads: int | None, grid, logger
+           ) -> None:
+    check_logger(logger)
     if executor not in EXECUTORS:
         raise ConfigError(f"unknown executor {echo(repr(executor))} (known: {', '.join(EXECUTORS)})")
     if address is not None and executor != "ray":
         raise ConfigError("--address applies to --executor ray only")
     overrides = tuple(overrides or ())
     cases = list(dict.fromkeys(cases or [load_config(preset, None, list(overrides)).scene.case]))
+    points = parse_grid(grid, preset)
     all_jobs: list[Job] = []
     for case in cases:
         # --episodes and --eval-seed are checked as eval.episodes and eval.seed
         cfg = with_eval(load_config(preset, case, list(overrides)), episodes, eval_seed)
         n = cfg.eval.episodes
-        all_jobs += make_jobs(case, cfg, n)
+        all_jobs += [replace(job, grid=read_grid(job.method, point), logger=logger)
+                     for job in make_jobs(case, cfg, n) for point in points]
+    all_jobs = list(dict.fromkeys(all_jobs))  # a scripted defender once, whatever the grid
     part = _parse_shard(shard)
     preset_name = Path(preset).stem if preset else "default"
     sweep_dir = check_path(out, "--out") if out is not None else (
         runs_dir() / f"{kind}-{'-'.join(cases)}-{preset_name}")
     spec = {"command": kind, "cases": cases, "rows": labels, "seeds": seeds,
             "first_seed": first_seed, "preset": preset, "overrides": list(overrides),
-            "episodes": episodes, "eval_seed": eval_seed, "executor": executor}
+            "episodes": episodes, "eval_seed": eval_seed, "executor": executor,
+            **({"grid": list(grid)} if grid else {})}
     if part is not None:
         all_jobs = all_jobs[part[0]::part[1]]
     summary = run_sweep(all_jobs, sweep_dir, by, spec, executor, jobs, device, address, quiet,
@@ -102,12 +112,14 @@ def compare(
     episodes: Episodes = None,
     eval_seed: EvalSeed = 0,
     jobs: Jobs = 1,
+    grid: Grid = None,
     shard: Shard = None,
     threads: SweepThreads = None,
     executor: Executor = "local",
     address: Address = None,
     out: SweepOut = None,
     device: Device = "cpu",
+    logger: Logger = "none",
     as_json: Json = False,
     quiet: Quiet = False,
 ) -> None:
@@ -135,7 +147,7 @@ def compare(
 
     _sweep("compare", cases, names, make_jobs, seeds, first_seed, preset, overrides, episodes,
            eval_seed, jobs, executor, address, out, device, as_json, quiet, by="method", shard=shard,
-           threads=threads)
+           threads=threads, grid=grid, logger=logger)
 
 
 def ablate(
@@ -149,12 +161,14 @@ def ablate(
     episodes: Episodes = None,
     eval_seed: EvalSeed = 0,
     jobs: Jobs = 1,
+    grid: Grid = None,
     shard: Shard = None,
     threads: SweepThreads = None,
     executor: Executor = "local",
     address: Address = None,
     out: SweepOut = None,
     device: Device = "cpu",
+    logger: Logger = "none",
     as_json: Json = False,
     quiet: Quiet = False,
 ) -> None:
@@ -173,4 +187,4 @@ def ablate(
 
     _sweep("ablate", cases, variants, make_jobs, seeds, first_seed, preset, overrides,
            episodes, eval_seed, jobs, executor, address, out, device, as_json, quiet,
-           by="variant", shard=shard, threads=threads)
+           by="variant", shard=shard, threads=threads, grid=grid, logger=logger)

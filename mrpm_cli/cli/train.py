@@ -13,9 +13,10 @@ import yaml
 from ..config import ConfigError
 from ..errors import echo
 from ..runs.folder import runs_dir
+from ..runs.loggers import check_logger
 from ..runs.training import (check_run_folder, default_run_name, load_run_config, new_run,
                              trained_generations, train as train_run)
-from .options import (Case, Device, Json, Out, Preset, Quiet, Set, emit_json,
+from .options import (Case, Device, Json, Logger, Out, Preset, Quiet, Set, emit_json,
                       load_config, setup_compute)
 
 
@@ -47,12 +48,14 @@ def train(
     device: Device = "cpu",
     threads: Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default 1: training tensors are small, and two threads slow down badly when anything else runs).")] = None,
     resume: Annotated[Optional[Path], typer.Option("--resume", metavar="DIR", help="Continue the run in DIR from its newest checkpoint.")] = None,
+    logger: Logger = "none",
     as_json: Json = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no progress lines; only the summary.")] = False,
 ) -> None:
     """Train a defender team and write config.yaml, metrics.h5 (one row per generation),
     checkpoints/ and best_team.pt to a run folder (default runs/<case>-<method>-<reward>-s<seed>).
     A killed run continues with --resume DIR."""
+    check_logger(logger)
     dev = setup_compute(device, threads or 1)  # small tensors: one thread is fastest
     if resume is not None:
         if any(v is not None for v in (case, method, reward, preset, seed, out)) or overrides:
@@ -68,7 +71,7 @@ def train(
                                   f"only continues a run; give {done} or more)")
             # the new target; config.yaml says so once the checkpoint has loaded
             cfg = replace(cfg, train=replace(cfg.train, generations=generations)).validate()
-        summary = train_run(cfg, run_dir, dev, resume=True, quiet=quiet)
+        summary = train_run(cfg, run_dir, dev, resume=True, quiet=quiet, logger=logger)
     else:
         sets = list(overrides or [])
         if method is not None:
@@ -82,7 +85,7 @@ def train(
         cfg = load_config(preset, case, sets)
         run_dir = out or runs_dir() / default_run_name(cfg)
         with new_run(cfg, run_dir):
-            summary = train_run(cfg, run_dir, dev, quiet=quiet)
+            summary = train_run(cfg, run_dir, dev, quiet=quiet, logger=logger)
     if as_json:
         emit_json(summary)
     else:

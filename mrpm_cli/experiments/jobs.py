@@ -16,6 +16,7 @@ from pathlib import Path
 from ..config import Config, ConfigError, load_config
 from ..evaluation import evaluate_into, scripted_policy
 from ..names import SCRIPTED
+from .grid import grid_suffix
 from ..runs.folder import claim_folder, json_text, shown_path, write_records, write_text_atomic
 
 RESULT = "result.json"
@@ -33,6 +34,8 @@ class Job:
     eval_seed: int = 0
     preset: str | None = None
     overrides: tuple[str, ...] = field(default=())
+    grid: tuple[str, ...] = field(default=())  # the grid point's overrides (grid.py)
+    logger: str = "none"  # runs/loggers.py; how a run is watched, not what it is
 
     @property
     def scripted(self) -> bool:
@@ -41,12 +44,12 @@ class Job:
     @property
     def name(self) -> str:
         if self.scripted:
-            return f"{self.case}-{self.method}"
-        return f"{self.case}-{self.method}-{self.variant}-s{self.seed}"
+            return f"{self.case}-{self.method}{grid_suffix(self.grid)}"
+        return f"{self.case}-{self.method}-{self.variant}-s{self.seed}{grid_suffix(self.grid)}"
 
     def config(self) -> Config:
         """The job's resolved config (raises ConfigError on bad input)."""
-        sets = list(self.overrides)
+        sets = list(self.overrides) + list(self.grid)
         if not self.scripted:
             sets += [f"train.method={self.method}", f"reward.variant={self.variant}",
                      f"train.seed={self.seed}"]
@@ -54,19 +57,21 @@ class Job:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d["overrides"] = list(self.overrides)
+        d["overrides"], d["grid"] = list(self.overrides), list(self.grid)
         return d
 
 
-# How a job's config was spelled (a preset file, --set overrides) is not part of what it
-# is: two jobs are the same when these fields and their resolved configs agree.
-SPELLING = ("preset", "overrides")
+# How a job's config was spelled (a preset file, --set overrides) and how it is watched
+# (--logger) are not part of what it is: two jobs are the same when the other fields and
+# their resolved configs agree.
+SPELLING = ("preset", "overrides", "logger")
 
 
 def same_job(stored: dict, job: Job) -> bool:
-    """Whether a stored job's identity (case, method, variant, seeds, episodes) is ``job``'s."""
+    """Whether a stored job's identity (case, method, variant, seeds, episodes, grid
+    point) is ``job``'s. Results stored before grids existed have no grid: the empty one."""
     def identity(d: dict) -> dict:
-        return {k: v for k, v in d.items() if k not in SPELLING}
+        return {"grid": [], **{k: v for k, v in d.items() if k not in SPELLING}}
     return identity(stored) == identity(job.to_dict())
 
 
@@ -79,6 +84,14 @@ def job_folder(sweep_dir: Path, job: Job) -> Path:
 # when only the learners' settings changed, an MRPM run when only PPO's did).
 UNUSED_SECTIONS = {"scripted": ("net", "maddpg", "de", "ppo", "train"),
                    "mappo": ("maddpg", "de"), "ippo": ("maddpg", "de")}
+
+
+def read_grid(method: str, point: tuple[str, ...]) -> tuple[str, ...]:
+    """The part of a grid point that ``method`` reads (a scripted defender's evaluation
+    does not change with the learners' settings, so it is not repeated per grid point)."""
+    key = "scripted" if method in SCRIPTED else method
+    unused = UNUSED_SECTIONS.get(key, ("ppo",))
+    return tuple(a for a in point if a.split(".", 1)[0] not in unused)
 
 
 def same_settings(method: str, a: Config, b: Config) -> bool:
@@ -156,10 +169,11 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1,
             if not _holds_config(folder, job, cfg):
                 raise ConfigError(f"{folder} holds a run with other settings; remove it or "
                                   f"choose another --out")
-            result["train"] = train(cfg, folder, dev, resume=True, quiet=True)
+            result["train"] = train(cfg, folder, dev, resume=True, quiet=True,
+                                    logger=job.logger)
         else:
             with new_run(cfg, folder):
-                result["train"] = train(cfg, folder, dev, quiet=True)
+                result["train"] = train(cfg, folder, dev, quiet=True, logger=job.logger)
         _, policy = best_team_policy(folder, dev)
         result["eval"] = evaluate_into(folder, cfg, lambda env: policy, job.name,
                                        job.episodes, job.eval_seed, dev, quiet=True)

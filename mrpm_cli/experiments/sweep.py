@@ -19,7 +19,8 @@ from ..stopping import Stopped
 from ..runs.folder import SWEEP, claim_folder, json_text, shown_path, write_text_atomic
 from .executors import run_jobs
 from .jobs import Job, job_folder
-from .tables import csv_text, markdown, row_label, table_rows
+from .grid import grid_label
+from .tables import csv_text, markdown, row_key, table_rows
 
 
 def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: str = "local",
@@ -76,7 +77,7 @@ def _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet, t
                     stderr.print(f"job {job.name}: SR {result['eval']['success_rate']:.2%} "
                                  f"({result['seconds']:.0f} s)", highlight=False)
             bar.advance(1, f"{len(results)} done, {len(failed)} failed")
-    order = list(dict.fromkeys(row_label(j.to_dict(), by) for j in jobs))
+    order = list(dict.fromkeys(row_key(j.to_dict(), by) for j in jobs))
     rows = table_rows(results, by, order)
     summary = {"sweep": shown_path(sweep_dir), "rows": rows, "jobs": len(jobs),
                "failed": [f["name"] for f in failed]}
@@ -99,9 +100,11 @@ def learning_curves(jobs: list[Job], sweep_dir: Path, by: str) -> list[str]:
 
     figures = []
     for case in dict.fromkeys(j.case for j in jobs):
-        runs = [job_folder(sweep_dir, j) for j in jobs if j.case == case and not j.scripted
-                and (job_folder(sweep_dir, j) / "metrics.h5").is_file()]
+        learned = [j for j in jobs if j.case == case and not j.scripted
+                   and (job_folder(sweep_dir, j) / "metrics.h5").is_file()]
+        runs = [job_folder(sweep_dir, j) for j in learned]
+        grids = {job_folder(sweep_dir, j): grid_label(j.grid) for j in learned}
         if runs:
             figures.append(shown_path(plot_curves(runs, sweep_dir / f"curves-{case}.png",
-                                                  group_by=by)))
+                                                  group_by=by, grids=grids)))
     return figures

@@ -10,6 +10,7 @@ import io
 import numpy as np
 
 from ..evaluation import wilson_interval
+from .grid import grid_label
 
 LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
           "mappo": "MAPPO", "ippo": "IPPO"}
@@ -25,17 +26,24 @@ def row_label(job: dict, by: str) -> str:
     return f"{name}-{job['variant']}" if by == "variant" and job["method"] in LABELS else name
 
 
-def table_rows(results: list[dict], by: str, order: list[str]) -> list[dict]:
+def row_key(job: dict, by: str) -> tuple[str, str]:
+    """A job's table row: its ``row_label`` and its grid point's label ("" without one)."""
+    return row_label(job, by), grid_label(tuple(job.get("grid") or ()))
+
+
+def table_rows(results: list[dict], by: str, order: list[tuple[str, str]]) -> list[dict]:
     """Aggregate finished job results into rows, cases in order of appearance and rows in
-    ``order`` (the labels as the user listed them)."""
-    groups: dict[tuple[str, str], list[dict]] = {}
+    ``order`` (``row_key``s, the labels as the user listed them). A row has a ``grid``
+    entry when some row has a grid point."""
+    groups: dict[tuple[str, tuple[str, str]], list[dict]] = {}
     for r in results:
-        groups.setdefault((r["job"]["case"], row_label(r["job"], by)), []).append(r)
+        groups.setdefault((r["job"]["case"], row_key(r["job"], by)), []).append(r)
     cases = list(dict.fromkeys(r["job"]["case"] for r in results))
+    with_grid = any(g for _, g in order)
     rows = []
     for case in cases:
-        for label in order:
-            group = groups.get((case, label))
+        for label, grid in order:
+            group = groups.get((case, (label, grid)))
             if not group:
                 continue
             ev = [r["eval"] for r in group]
@@ -44,7 +52,8 @@ def table_rows(results: list[dict], by: str, order: list[str]) -> list[dict]:
             low, high = wilson_interval(wins, n)
             train = [r.get("train") or {} for r in group]
             rows.append({
-                "case": case, "row": label, "seeds": len(group),
+                "case": case, "row": label, **({"grid": grid} if with_grid else {}),
+                "seeds": len(group),
                 "sr_mean": float(sr.mean()), "sr_std": float(sr.std(ddof=1)) if len(sr) > 1 else 0.0,
                 "ci_low": low, "ci_high": high,
                 "damaged_intruders": float(np.mean([e["mean_damaged_intruders"] for e in ev])),
@@ -57,11 +66,12 @@ def table_rows(results: list[dict], by: str, order: list[str]) -> list[dict]:
 
 
 def markdown(rows: list[dict], episodes: int) -> str:
-    head = ("| case | method | seeds | SR mean ± std (%) | 95 % CI, pooled (%) | damaged "
-            "intruders | surviving defenders | env steps | grad updates | train min |\n"
-            "|---|---|---|---|---|---|---|---|---|---|\n")
+    grid = any("grid" in r for r in rows)
+    head = ("| case | method |" + (" grid |" if grid else "") + " seeds | SR mean ± std (%) | "
+            "95 % CI, pooled (%) | damaged intruders | surviving defenders | env steps | "
+            "grad updates | train min |\n" + "|---" * (10 + grid) + "|\n")
     body = "".join(
-        f"| {r['case']} | {r['row']} | {r['seeds']} | {100 * r['sr_mean']:.2f} ± "
+        f"| {r['case']} | {r['row']} |" + (f" {r['grid']} |" if grid else "") + f" {r['seeds']} | {100 * r['sr_mean']:.2f} ± "
         f"{100 * r['sr_std']:.2f} | {100 * r['ci_low']:.2f}-{100 * r['ci_high']:.2f} | "
         f"{r['damaged_intruders']:.3f} | {r['surviving_defenders']:.3f} | {r['env_steps']:,} | "
         f"{r['grad_updates']:,} | {r['train_minutes']:.1f} |\n" for r in rows)
@@ -71,8 +81,9 @@ def markdown(rows: list[dict], episodes: int) -> str:
 
 
 def csv_text(rows: list[dict]) -> str:
+    columns = COLUMNS[:2] + ("grid",) + COLUMNS[2:] if any("grid" in r for r in rows) else COLUMNS
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
     return buf.getvalue()

@@ -31,6 +31,7 @@ from .checkpoint import (CheckpointError, checkpoint_generation, list_checkpoint
                          load_checkpoint, save_checkpoint)
 from .folder import claim_folder, folder_kind, shown_path, write_records, write_text_atomic
 from .h5 import read_table, write_atomic_table
+from .loggers import NoLogger, make_logger
 
 METRICS = "metrics.h5"
 BEST = "best_team.pt"
@@ -80,10 +81,12 @@ def trained_generations(run_dir: Path) -> int:
 
 
 class MetricsLog:
-    """Per-generation rows held in memory and written whole to metrics.h5."""
+    """Per-generation rows held in memory and written whole to metrics.h5, then handed to
+    ``view`` (a logger of ``loggers.py``: a live copy, never the record)."""
 
-    def __init__(self, path: Path, attrs: dict):
+    def __init__(self, path: Path, attrs: dict, view=None):
         self.path, self.attrs = path, attrs
+        self.view = view or NoLogger()
         self.columns: dict[str, list] = {}
 
     def load(self, generations: int) -> None:
@@ -101,6 +104,7 @@ class MetricsLog:
         self.columns = {k: list(v[keep]) for k, v in cols.items()}
         if len(self.columns.get("generation", [])) != generations:
             raise CheckpointError(f"{self.path} lacks rows before generation {generations}")
+        self.view.start(self.columns)
 
     def append(self, row: dict) -> None:
         for key, value in row.items():
@@ -112,6 +116,7 @@ class MetricsLog:
         if self.columns:
             write_atomic_table(self.path, {k: np.asarray(v) for k, v in self.columns.items()},
                                self.attrs)
+            self.view.write(self.columns)
 
 
 def _write_best(run_dir: Path, trainer: Trainer) -> None:
@@ -136,15 +141,25 @@ def new_run(cfg: Config, run_dir: Path) -> Iterator[Path]:
 
 
 def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False,
-          quiet: bool = False) -> dict:
+          quiet: bool = False, logger: str = "none") -> dict:
     """Train to ``cfg.train.generations`` (or the env-step or wall-time cap), checkpointing
     on the way;
-    with ``resume``, continue from the newest checkpoint in ``run_dir``."""
+    with ``resume``, continue from the newest checkpoint in ``run_dir``. ``logger``
+    (``loggers.LOGGERS``) mirrors metrics.h5 as it is written."""
+    view = make_logger(logger, run_dir)
+    try:
+        return _train(cfg, run_dir, device, resume, quiet, view)
+    finally:
+        view.close()
+
+
+def _train(cfg: Config, run_dir: Path, device: torch.device, resume: bool, quiet: bool,
+           view) -> dict:
     trainer = Trainer(cfg, device)
     log = MetricsLog(run_dir / METRICS, {"config": yaml.safe_dump(cfg.to_dict()),
                                          "method": cfg.train.method,
                                          "variant": cfg.reward.variant,
-                                         "case": cfg.scene.case, "seed": cfg.train.seed})
+                                         "case": cfg.scene.case, "seed": cfg.train.seed}, view)
     if resume:
         checkpoints = list_checkpoints(run_dir)
         if checkpoints:
