@@ -16,6 +16,7 @@ def build_app():
 
     from .diagnose import diagnose_app
     from .evaluate import evaluate
+    from .export import export
     from .figures import plot, replay
     from .sweep import ablate, compare
     from .train import train
@@ -33,6 +34,7 @@ def build_app():
     app.command("validate-intruders", short_help="The paper's Fig. 3: do intruders reach the region against weak defenders?")(validate_intruders)
     app.command("plot", short_help="Learning curves of runs or sweeps (paper Figs. 4-7) as a PNG.")(plot)
     app.command("replay", short_help="Draw one evaluation episode's trajectories (paper Figs. 8-9), optionally a GIF.")(replay)
+    app.command("export", short_help="Write a run's best team as a TorchScript or ONNX file that flies from the observation alone.")(export)
     app.add_typer(diagnose_app, name="diagnose", short_help="Diagnostics: how trained runs and scripted defenders fail (failures).")
 
     def _version(value: bool) -> None:

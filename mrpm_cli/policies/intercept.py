@@ -95,7 +95,7 @@ def intercept_time_cf(r: torch.Tensor, u: torch.Tensor, w: torch.Tensor,
         b = 2 * (ru + speed * loss)
         c = rr - loss * loss
         disc = (b * b - a4 * c).clamp(min=0)
-        tau = ((-b - torch.sqrt(disc)) / a2).clamp(min=0, max=BIG)
+        tau = ((-b - torch.sqrt(disc)) / a2).clamp(min=0.0, max=BIG)
         tau = torch.maximum(tau, loss / speed)
         if k + 1 < iters:
             aim = r + u * tau

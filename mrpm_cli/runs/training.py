@@ -228,6 +228,14 @@ def best_team_policy(run_dir: Path, device: torch.device, overrides=(), case: st
     given) and x* as a noise-free scene policy, its actors in ``dtype`` (the scene's). In a
     case with other team sizes (entity encoder only) defender slot k plays the run's actor
     k mod n_def."""
+    cfg, actors = best_team_actors(run_dir, device, overrides, case, dtype)
+    return cfg, team_policy(actors, 0)
+
+
+def best_team_actors(run_dir: Path, device: torch.device, overrides=(),
+                     case: str | None = None, dtype: torch.dtype = torch.float32
+                     ) -> tuple[Config, TeamActors]:
+    """``best_team_policy``'s config and x* as one team of actors (``TeamActors(1, ...)``)."""
     cfg, team = load_best_team(run_dir, device)
     n_trained = cfg.scene.n_def
     if case is not None:
@@ -247,7 +255,7 @@ def best_team_policy(run_dir: Path, device: torch.device, overrides=(), case: st
         actors.load_flat(team.reshape(1, -1).to(device))
     except (ValueError, RuntimeError):
         raise ConfigError(f"{run_dir}/{BEST} does not fit the run's networks") from None
-    return cfg, team_policy(actors.to(dtype), 0)
+    return cfg, actors.to(dtype)
 
 
 def load_best_team(run_dir: Path, device: torch.device) -> tuple[Config, torch.Tensor]:

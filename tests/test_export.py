@@ -1,0 +1,89 @@
+"""mrpm export: committed runs' best teams as TorchScript and ONNX files that give the runs'
+actions on states of an evaluate-style rollout, with their inputs and outputs documented."""
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from mrpm_cli.cli.app import main
+from mrpm_cli.export import CHECK_STATES, onnx_tolerance, recorded_states
+from mrpm_cli.runs.training import best_team_policy
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+RUNS = {"2v3": RESULTS / "compare-55min/runs/2v3-mrpm-full-s0",
+        "3v5": RESULTS / "compare-55min/runs/3v5-mrpm-full-s0",
+        "entity": RESULTS / "scaling-2v3-entity/runs/2v3-mrpm-full-s0",
+        "mappo": RESULTS / "compare-55min/runs/2v3-mappo-full-s0"}
+
+
+def _export(run, fmt, out, capsys):
+    code = main(["export", str(run), "--format", fmt, "--out", str(out), "--json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert captured.err == ""
+    return json.loads(captured.out)
+
+
+def _states_and_actions(run):
+    """1,000 states of an evaluate-style rollout of the run, and the run's actions on them."""
+    cfg, policy = best_team_policy(run, torch.device("cpu"))
+    obs = recorded_states(cfg, policy)
+    assert obs.shape == (CHECK_STATES, cfg.scene.n_def, cfg.scene.obs_dim)
+    return cfg, obs, policy(None, obs)
+
+
+@pytest.mark.parametrize("name", ["2v3", "3v5", "entity", "mappo"])
+def test_torchscript_gives_the_runs_actions_exactly(name, tmp_path, capsys):
+    out = tmp_path / "team.pt"
+    summary = _export(RUNS[name], "torchscript", out, capsys)
+    cfg, obs, expected = _states_and_actions(RUNS[name])
+    _, policy = best_team_policy(RUNS[name], torch.device("cpu"))
+    extra = {"mrpm.json": ""}
+    team = torch.jit.load(str(out), _extra_files=extra)
+    with torch.no_grad():
+        assert torch.equal(team(obs), expected)
+        assert torch.equal(team(obs[:1]), policy(None, obs[:1]))  # any batch size, one too
+    meta = json.loads(extra["mrpm.json"])
+    assert meta["inputs"]["obs"]["shape"] == ["batch", cfg.scene.n_def, cfg.scene.obs_dim]
+    assert meta["outputs"]["actions"]["shape"] == ["batch", cfg.scene.n_def, 5]
+    assert "b_c = 200.0 m" in meta["inputs"]["obs"]["units"]
+    assert "world frame" in meta["inputs"]["obs"]["frame"] and meta["encoder"] == cfg.net.encoder
+    assert summary["check"] == {"states": CHECK_STATES, "max_abs_diff": 0.0, "tolerance": 0.0}
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file
+
+
+@pytest.mark.parametrize("name", ["2v3", pytest.param("3v5", marks=pytest.mark.slow)])
+def test_onnx_gives_the_runs_actions_within_tolerance(name, tmp_path, capsys):
+    onnx = pytest.importorskip("onnx")
+    ort = pytest.importorskip("onnxruntime")
+    out = tmp_path / "team.onnx"
+    summary = _export(RUNS[name], "onnx", out, capsys)
+    cfg, obs, expected = _states_and_actions(RUNS[name])
+    assert onnx_tolerance(cfg) == pytest.approx(1e-5 if name == "2v3" else 3e-4)  # 3v5: gain 30
+    session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    got = torch.from_numpy(session.run(["actions"], {"obs": obs.numpy()})[0])
+    assert (got - expected).abs().max() <= onnx_tolerance(cfg)
+    assert summary["check"]["max_abs_diff"] <= onnx_tolerance(cfg)
+    meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert json.loads(meta["mrpm"])["case"] == name
+
+
+def test_bad_export_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
+    no_best = tmp_path / "run"
+    no_best.mkdir()
+    for name in ("config.yaml", "meta.yaml"):
+        (no_best / name).write_text((RUNS["2v3"] / name).read_text())
+    out = tmp_path / "team.pt"
+    cases = [([str(no_best)], "has no best_team.pt"),
+             ([str(tmp_path / "missing")], "does not exist"),
+             ([str(RUNS["2v3"]), "--format", "tflite"], "unknown format 'tflite'"),
+             ([str(RUNS["2v3"]), "--out", str(tmp_path)], "is a folder")]
+    for argv, message in cases:
+        if "--out" not in argv:
+            argv = argv + ["--out", str(out)]
+        assert main(["export", *argv]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("mrpm: error: ") and err.count("\n") == 1 and message in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
