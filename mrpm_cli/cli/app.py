@@ -20,6 +20,7 @@ def build_app():
     from .figures import plot, replay
     from .sweep import ablate, compare
     from .train import train
+    from .tune import tune
     from .validate import validate_intruders
 
     app = typer.Typer(
@@ -34,6 +35,7 @@ def build_app():
     app.command("validate-intruders", short_help="The paper's Fig. 3: do intruders reach the region against weak defenders?")(validate_intruders)
     app.command("plot", short_help="Learning curves of runs or sweeps (paper Figs. 4-7) as a PNG.")(plot)
     app.command("replay", short_help="Draw one evaluation episode's trajectories (paper Figs. 8-9), optionally a GIF.")(replay)
+    app.command("tune", short_help="Hyperparameter search with Optuna (TPE, median pruner); each trial a run folder, best settings as a preset.")(tune)
     app.command("export", short_help="Write a run's best team as a TorchScript or ONNX file that flies from the observation alone.")(export)
     app.add_typer(diagnose_app, name="diagnose", short_help="Diagnostics: how trained runs and scripted defenders fail (failures).")
 

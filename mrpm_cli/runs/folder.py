@@ -33,12 +33,13 @@ __all__ = ["claim_folder", "folder_kind", "json_text", "runs_dir", "write_record
 RUNS_ENV = "MRPM_RUNS_DIR"
 META = "meta.yaml"
 SWEEP = "sweep.yaml"
+TUNE = "tune.yaml"
 # What each kind of folder is called in messages; the kinds of one class may replace each
 # other's files (an evaluation of a run or of a baseline), no other kind may.
 KINDS = {"train": "a training run", "evaluate-baseline": "an evaluation",
-         "evaluate-run": "an evaluation", "sweep": "a sweep"}
+         "evaluate-run": "an evaluation", "sweep": "a sweep", "tune": "a tuning study"}
 _NOUN = {"train": "a run", "evaluate-baseline": "an evaluation", "evaluate-run": "an evaluation",
-         "sweep": "a sweep"}
+         "sweep": "a sweep", "tune": "a tuning study"}
 
 
 def runs_dir() -> Path:
@@ -48,7 +49,7 @@ def runs_dir() -> Path:
 
 def folder_kind(path: Path) -> str | None:
     """What ``path`` holds: None (nothing there), "file", "empty", a run folder's kind from
-    its meta.yaml ("train", "evaluate-baseline", "evaluate-run"), "sweep", or "foreign"
+    its meta.yaml ("train", "evaluate-baseline", "evaluate-run"), "sweep", "tune", or "foreign"
     (a folder with other files in it). Folders written before meta.yaml recorded the kind
     are recognised by their files."""
     path = Path(path)
@@ -64,6 +65,8 @@ def folder_kind(path: Path) -> str | None:
         return "empty"
     if SWEEP in names:
         return "sweep"
+    if TUNE in names:
+        return "tune"
     if META in names:
         try:
             kind = yaml.safe_load((path / META).read_text()).get("kind")
@@ -86,7 +89,7 @@ def check_claim(path: Path, kind: str, what: str = "--out") -> str | None:
     if found == "file":
         raise ConfigError(f"{echo(path)} is a file, not a folder: choose another {what}")
     if found == "foreign":
-        marker = "no sweep.yaml" if kind == "sweep" else "no meta.yaml"
+        marker = {"sweep": "no sweep.yaml", "tune": "no tune.yaml"}.get(kind, "no meta.yaml")
         raise ConfigError(f"{echo(path)} holds other files and is not {_NOUN[kind]} folder "
                           f"({marker}): choose another {what}")
     if found in KINDS and KINDS[found] != KINDS[kind]:

@@ -49,6 +49,8 @@ def make_logger(name: str, run_dir: Path) -> "NoLogger | TensorBoardLogger":
 
 
 class NoLogger:
+    stop = False  # a logger never ends a run
+
     def start(self, columns: Mapping[str, Sequence]) -> None:
         pass
 
@@ -97,6 +99,8 @@ def logged_generations(folder: Path) -> list[int]:
 
 class TensorBoardLogger:
     """Event files in ``folder``, written as metrics.h5 is (the module docstring)."""
+
+    stop = False
 
     def __init__(self, folder: Path):
         self.folder, self.writer, self.failed = folder, None, False

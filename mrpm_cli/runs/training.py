@@ -31,7 +31,7 @@ from .checkpoint import (CheckpointError, checkpoint_generation, list_checkpoint
                          load_checkpoint, save_checkpoint)
 from .folder import claim_folder, folder_kind, shown_path, write_records, write_text_atomic
 from .h5 import read_table, write_atomic_table
-from .loggers import NoLogger, make_logger
+from .loggers import make_logger
 
 METRICS = "metrics.h5"
 BEST = "best_team.pt"
@@ -52,7 +52,8 @@ def check_run_folder(run_dir: Path, what: str = "RUN") -> Path:
     if kind != "train" or not (run_dir / "config.yaml").is_file():
         held = {"evaluate-baseline": " (it holds an evaluation)",
                 "evaluate-run": " (it holds an evaluation)",
-                "sweep": " (it is a sweep: give one of the folders in its runs/)"}.get(kind, "")
+                "sweep": " (it is a sweep: give one of the folders in its runs/)",
+                "tune": " (it is a tuning study: give one of the folders in its runs/)"}.get(kind, "")
         raise ConfigError(f"{echo(run_dir)} is not a run folder{held}")
     return run_dir
 
@@ -82,11 +83,12 @@ def trained_generations(run_dir: Path) -> int:
 
 class MetricsLog:
     """Per-generation rows held in memory and written whole to metrics.h5, then handed to
-    ``view`` (a logger of ``loggers.py``: a live copy, never the record)."""
+    each of ``views`` (loggers of ``loggers.py``, a tuning trial's pruner: they read the
+    rows, they never hold the record)."""
 
-    def __init__(self, path: Path, attrs: dict, view=None):
+    def __init__(self, path: Path, attrs: dict, views=()):
         self.path, self.attrs = path, attrs
-        self.view = view or NoLogger()
+        self.views = tuple(views)
         self.columns: dict[str, list] = {}
 
     def load(self, generations: int) -> None:
@@ -104,7 +106,8 @@ class MetricsLog:
         self.columns = {k: list(v[keep]) for k, v in cols.items()}
         if len(self.columns.get("generation", [])) != generations:
             raise CheckpointError(f"{self.path} lacks rows before generation {generations}")
-        self.view.start(self.columns)
+        for view in self.views:
+            view.start(self.columns)
 
     def append(self, row: dict) -> None:
         for key, value in row.items():
@@ -116,7 +119,8 @@ class MetricsLog:
         if self.columns:
             write_atomic_table(self.path, {k: np.asarray(v) for k, v in self.columns.items()},
                                self.attrs)
-            self.view.write(self.columns)
+            for view in self.views:
+                view.write(self.columns)
 
 
 def _write_best(run_dir: Path, trainer: Trainer) -> None:
@@ -141,25 +145,28 @@ def new_run(cfg: Config, run_dir: Path) -> Iterator[Path]:
 
 
 def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False,
-          quiet: bool = False, logger: str = "none") -> dict:
+          quiet: bool = False, logger: str = "none", watch=None) -> dict:
     """Train to ``cfg.train.generations`` (or the env-step or wall-time cap), checkpointing
     on the way;
     with ``resume``, continue from the newest checkpoint in ``run_dir``. ``logger``
-    (``loggers.LOGGERS``) mirrors metrics.h5 as it is written."""
-    view = make_logger(logger, run_dir)
+    (``loggers.LOGGERS``) mirrors metrics.h5 as it is written; ``watch`` (a tuning trial's
+    pruner) reads the rows too, and the run ends, checkpointed, at the first write after
+    its ``stop`` turns true."""
+    views = (make_logger(logger, run_dir),) + ((watch,) if watch is not None else ())
     try:
-        return _train(cfg, run_dir, device, resume, quiet, view)
+        return _train(cfg, run_dir, device, resume, quiet, views)
     finally:
-        view.close()
+        for view in views:
+            view.close()
 
 
 def _train(cfg: Config, run_dir: Path, device: torch.device, resume: bool, quiet: bool,
-           view) -> dict:
+           views) -> dict:
     trainer = Trainer(cfg, device)
     log = MetricsLog(run_dir / METRICS, {"config": yaml.safe_dump(cfg.to_dict()),
                                          "method": cfg.train.method,
                                          "variant": cfg.reward.variant,
-                                         "case": cfg.scene.case, "seed": cfg.train.seed}, view)
+                                         "case": cfg.scene.case, "seed": cfg.train.seed}, views)
     if resume:
         checkpoints = list_checkpoints(run_dir)
         if checkpoints:
@@ -194,7 +201,7 @@ def _train(cfg: Config, run_dir: Path, device: torch.device, resume: bool, quiet
     label = f"{cfg.train.method} {cfg.reward.variant} {cfg.scene.case}"
     with progress_bar(label, t.generations, quiet) as bar, deferred_stop() as stop:
         bar.advance(trainer.generation)
-        while not done() and not stop.requested:
+        while not done() and not stop.requested and not any(v.stop for v in views):
             row = trainer.step()
             log.append(row)
             g = trainer.generation
