@@ -33,7 +33,7 @@ def assert_events_equal_metrics(run):
     events = EventAccumulator(str(run / EVENTS), size_guidance={"scalars": 0})
     events.Reload()
     series = scalar_series(cols)
-    assert "member_fitness_max/0" in series and "test_fitness" in series
+    assert any(n.endswith("/0") for n in series) and "test_fitness" in series  # a vector
     assert set(events.Tags()["scalars"]) == {f"{a}/{n}" for a in AXES for n in series}
     for axis, column in AXES.items():
         steps = np.round(cols[column]).astype(int)

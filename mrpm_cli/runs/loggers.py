@@ -3,7 +3,7 @@
 ``metrics.h5`` is the record; a logger only mirrors it. Each time the training loop writes
 metrics.h5 it hands the logger every row so far, and the logger sends the rows it has not
 sent yet. ``tensorboard`` writes every per-generation column (a vector column one scalar
-per entry, ``member_fitness_max/0``, ...) to ``RUN/tensorboard/`` three times, against
+per entry, ``pop_member_fitness_max/0``, ...) to ``RUN/tensorboard/`` three times, against
 three steps: ``generation/<column>`` (step: the generation), ``env_steps/<column>`` (step:
 environment steps so far) and ``wall_time_s/<column>`` (step: training wall-clock seconds,
 rounded), so that ``tensorboard --logdir runs/`` shows a sweep while it trains.
