@@ -87,3 +87,14 @@ def test_bad_export_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys
         err = capsys.readouterr().err
         assert err.startswith("mrpm: error: ") and err.count("\n") == 1 and message in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_onnx_without_its_extra_is_one_line(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "onnxruntime", None)  # as if not installed
+    out = tmp_path / "team.onnx"
+    assert main(["export", str(RUNS["2v3"]), "--format", "onnx", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == ("mrpm: error: --format onnx needs onnx, onnxscript and "
+                                       "onnxruntime: pip install 'mrpm[onnx]'\n")
+    assert not out.exists()
