@@ -1,8 +1,10 @@
-"""The tool's one user-error type and how a user's text is echoed in a message.
+"""The tool's two error types and how a user's text is echoed in a message.
 
 ``ConfigError`` is bad input (a preset, an override, a case, a path, a folder): the
-command line prints its message as one line on stderr and exits 2. This module imports
-nothing of the package, so that every other module may import it.
+command line prints its message as one line on stderr and exits 2. ``WriteError`` is a
+write that failed once work was under way (a full disk, a file-size limit, an I/O error,
+a read-only or vanished folder): one line, exit 1. This module imports nothing of the
+package, so that every other module may import it.
 """
 
 from __future__ import annotations
@@ -13,6 +15,12 @@ ECHO_LIMIT = 200  # characters of a user's value echoed in a message
 class ConfigError(ValueError):
     """A preset, override, case, path or folder that cannot be used; the message is one
     line for stderr."""
+
+
+class WriteError(Exception):
+    """A file could not be written (``paths.atomic_write`` raises it): the message is one
+    line naming the file, what it holds and the OS's reason. The file it was to replace,
+    and every other file, is as it was: the temporary file is removed."""
 
 
 def _printable(text: str) -> str:

@@ -135,6 +135,6 @@ def evaluate_into(folder: Path, cfg: Config, make_policy: Callable[[MRPE], Polic
     platform = arithmetic_platform(device)
     path = write_atomic_table(folder / "eval.h5", cols, {
         "policy": name, "case": cfg.scene.case, "seed": seed, "episodes": episodes,
-        "seconds": seconds, "platform": platform})
+        "seconds": seconds, "platform": platform}, what="the evaluation episodes")
     return {"policy": name, "case": cfg.scene.case, "seed": seed, **summary.to_dict(),
             "seconds": round(seconds, 3), "platform": platform, "eval_file": shown_path(path)}

@@ -55,7 +55,7 @@ def _save(fig, out: Path, dpi: int = 120) -> Path:
     try:
         out = figure_target(out, "figure")
         fmt = out.suffix.lstrip(".").lower() or "png"
-        with atomic_write(out, "figure") as tmp:
+        with atomic_write(out, "the figure") as tmp:
             fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
     finally:
         _pyplot().close(fig)
@@ -483,7 +483,7 @@ def animate_episode(trace: EpisodeTrace, scene_cfg: SceneConfig, out: Path, titl
     images = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
     out = Path(out)
     durations = [int(1000 / fps)] * (len(images) - 1) + [1500]  # hold the end
-    with atomic_write(out, "animation") as tmp:
+    with atomic_write(out, "the animation") as tmp:
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
                        duration=durations, loop=0)
     return out

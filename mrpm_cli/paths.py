@@ -7,22 +7,31 @@ enter) into one-line ``ConfigError`` messages before any work or any write. ``at
 writes to a temporary name beside the target and renames it over the target at the end, so
 a reader never sees half a file; on failure the temporary file, and any parent folders it
 made, are removed again, so a failing command leaves the disk as it found it.
+
+``atomic_write`` is also the one place where a write that fails under way (ENOSPC, EFBIG
+under ``ulimit -f``, EIO, EROFS, a claimed folder removed meanwhile) becomes a one-line
+``WriteError`` (exit 1) naming the file, what it holds and the OS's reason, whichever
+library wrote it (torch, h5py, matplotlib, PIL, plain text): the OSError is found in the
+exception's chain, so a writer must write through Python's or the C library's files (a
+torch stream loses the reason: ``save_torch`` gives torch a Python file).
 """
 
 from __future__ import annotations
 
+import errno
 import itertools
 import os
 import shutil
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
-from .errors import ConfigError, echo
+from .errors import ConfigError, WriteError, echo
 
 NAME_MAX = 255  # bytes in one file name (Linux, macOS); os.pathconf refines it
 PATH_MAX = 4096
 _counter = itertools.count()
+_claimed: dict[str, list] = {}  # absolute path of a folder in use -> [its inode, depth]
 
 
 def _name_max(path: Path) -> int:
@@ -117,29 +126,119 @@ def remove(path: Path) -> None:
         pass
 
 
+def claimed(folder: Path) -> None:
+    """``folder`` is in use by this process (a run folder it writes, a sweep): a write
+    into it after it was removed or replaced is a WriteError, not a new folder made in
+    its place."""
+    key = os.path.abspath(folder)
+    if key in _claimed:
+        _claimed[key][1] += 1
+    else:
+        _claimed[key] = [os.stat(folder).st_ino, 1]
+
+
+def released(folder: Path) -> None:
+    key = os.path.abspath(folder)
+    _claimed[key][1] -= 1
+    if not _claimed[key][1]:
+        del _claimed[key]
+
+
 @contextmanager
-def atomic_write(path: str | os.PathLike, what: str = "file") -> Iterator[Path]:
-    """``with atomic_write(p) as tmp:`` write ``tmp``; at the end it is renamed to ``p``.
-    If the block or the rename fails, the temporary file and any parent folders made for
-    it are removed; an OSError becomes a one-line ConfigError."""
-    path = check_path(path, what)
+def in_use(folder: Path) -> Iterator[Path]:
+    """``claimed`` for the block."""
+    claimed(folder)
+    try:
+        yield folder
+    finally:
+        released(folder)
+
+
+def _check_claimed(path: Path, what: str) -> None:
+    target = os.path.abspath(path)
+    for folder, (inode, _) in _claimed.items():
+        if target.startswith(folder + os.sep):
+            try:
+                same = os.stat(folder).st_ino == inode
+            except OSError:
+                same = False
+            if not same:
+                raise WriteError(f"cannot write {what} {echo(path)}: its folder {echo(folder)} "
+                                 f"is gone (removed or moved while in use)")
+
+
+def os_error(exc: BaseException) -> OSError | None:
+    """The OSError with an errno behind ``exc`` (itself, or what it was raised from or
+    while handling), or None."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, OSError) and exc.errno:
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def write_failure(path: Path, what: str, exc: OSError) -> WriteError:
+    """The one-line WriteError for ``exc`` on ``path``."""
+    name = errno.errorcode.get(exc.errno, str(exc.errno))
+    return WriteError(f"cannot write {what} {echo(path)}: {os.strerror(exc.errno)} ({name})")
+
+
+def temporary_name(path: Path) -> Path:
+    """Where ``atomic_write`` writes ``path`` first: a hidden name beside it that says which
+    process wrote it."""
+    return path.with_name(f".{path.name[:100]}.{os.getpid()}-{next(_counter)}.tmp")
+
+
+def remove_temporaries(folder: Path, pid: int) -> list[Path]:
+    """Remove the temporary files that process ``pid`` left in ``folder`` and the folders
+    in it when it was killed in the middle of a write (the caller knows it is gone)."""
+    found = [p for p in Path(folder).rglob(f".*.{pid}-*.tmp") if p.is_file()]
+    for p in found:
+        remove(p)
+    return found
+
+
+@contextmanager
+def atomic_write(path: str | os.PathLike, what: str = "the file") -> Iterator[Path]:
+    """``with atomic_write(p, "the checkpoint") as tmp:`` write ``tmp``; at the end it is
+    renamed to ``p``. If the block or the rename fails, the temporary file and any parent
+    folders made for it are removed, and a failure of the file system (an OSError in the
+    exception's chain) becomes a one-line WriteError naming ``what`` was written."""
+    path = check_path(path, what.removeprefix("the "))
     if path.is_dir():
         raise ConfigError(f"cannot write {echo(path)}: it is a folder")
-    made = make_folders(path.parent)
-    tmp = path.with_name(f".{path.name[:100]}.{os.getpid()}-{next(_counter)}.tmp")
+    _check_claimed(path, what)
+    try:
+        made = make_folders(path.parent)
+    except ConfigError as exc:
+        raise WriteError(str(exc)) from None
+    tmp = temporary_name(path)
     try:
         yield tmp
         os.replace(tmp, path)
     except BaseException as exc:
         remove(tmp)
         remove_folders(made)
-        if isinstance(exc, OSError):
-            raise ConfigError(f"cannot write {echo(path)}: {exc.strerror or exc}") from None
+        cause = os_error(exc) if isinstance(exc, Exception) else None
+        if cause is not None:
+            raise write_failure(path, what, cause) from None
         raise
 
 
-def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+def write_text_atomic(path: str | os.PathLike, text: str, what: str = "the file") -> Path:
     """Write ``text`` to ``path`` through ``atomic_write``."""
-    with atomic_write(path) as tmp:
+    with atomic_write(path, what) as tmp:
         tmp.write_text(text)
+    return Path(path)
+
+
+def save_torch(path: str | os.PathLike, obj: Any, what: str) -> Path:
+    """``torch.save(obj)`` to ``path`` through ``atomic_write``, into a Python file so that
+    a failing write keeps its OS reason (torch's own stream says only 'iostream error')."""
+    import torch
+
+    with atomic_write(path, what) as tmp, open(tmp, "wb") as f:
+        torch.save(obj, f)
     return Path(path)

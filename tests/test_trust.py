@@ -155,10 +155,11 @@ def test_plot_out_a_folder_leaves_nothing(trained, tmp_path, capsys):
 def test_figure_write_failure_removes_its_temporary_file(tmp_path):
     """The write itself fails (the target became a folder after the check): the temporary
     file is removed and so are the parent folders made for it."""
+    from mrpm_cli.errors import WriteError
     from mrpm_cli.paths import atomic_write
 
     target = tmp_path / "a" / "b" / "fig.png"
-    with pytest.raises(ConfigError, match="cannot write"):
+    with pytest.raises(WriteError, match="cannot write the file .*fig.png: Is a directory"):
         with atomic_write(target) as tmp:
             tmp.write_bytes(b"png")
             target.mkdir()  # os.replace onto a folder now fails

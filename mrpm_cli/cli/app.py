@@ -1,4 +1,5 @@
-"""The `mrpm` application: registers the commands and turns bad input into exit code 2.
+"""The `mrpm` application: registers the commands, turns bad input into exit code 2 and
+a failed write into exit code 1, each one line.
 
 This module imports nothing heavy at its top, so that a Ctrl-C while the tool is still
 starting (importing torch takes seconds) is caught like one during a command: one line,
@@ -55,11 +56,11 @@ def build_app():
     return app
 
 
-def _error(message: str) -> int:
+def _error(message: str, code: int = 2) -> int:
     from ..errors import one_line
 
     print(f"mrpm: error: {one_line(message)}", file=sys.stderr)
-    return 2
+    return code
 
 
 def _out_of_memory(exc: BaseException) -> bool:
@@ -70,9 +71,14 @@ def _out_of_memory(exc: BaseException) -> bool:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: user errors print one line on stderr and exit 2; Ctrl-C exits 130,
     SIGTERM 143 (training stops at the end of its generation, checkpointed)."""
+    import signal
+
     from ..stopping import EXIT_CODE, Stopped, stop_on_sigterm
 
     stop_on_sigterm()
+    # A file-size limit (ulimit -f) kills a process by SIGXFSZ unless it is ignored; then
+    # the write fails with EFBIG instead, and that is one line like any failed write.
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         return _main(argv)
     except KeyboardInterrupt:
@@ -86,13 +92,15 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     import typer
 
-    from ..errors import ConfigError
+    from ..errors import ConfigError, WriteError
 
     command = typer.main.get_command(build_app())
     try:
         result = command.main(args=argv, prog_name="mrpm", standalone_mode=False)
     except ConfigError as exc:
         return _error(str(exc))
+    except WriteError as exc:  # a write failed under way: what it replaces is intact
+        return _error(str(exc), 1)
     except typer.Exit as exc:
         return exc.exit_code
     except typer.Abort:

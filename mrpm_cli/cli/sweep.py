@@ -4,13 +4,14 @@ runs into one sweep folder, then a table and learning curves."""
 from __future__ import annotations
 
 from dataclasses import replace
+import sys
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
 from ..config import ConfigError, load_config, with_eval
-from ..errors import echo
+from ..errors import echo, one_line
 from ..experiments.executors import EXECUTORS
 from ..experiments.grid import parse_grid
 from ..experiments.jobs import Job, read_grid
@@ -32,6 +33,7 @@ Jobs = Annotated[int, typer.Option("--jobs", "-j", min=1, help="Local executor: 
 SweepThreads = Annotated[Optional[int], typer.Option("--threads", min=1, help="Local executor: torch threads per run (default: cores / --jobs).")]
 Executor = Annotated[str, typer.Option("--executor", metavar="local|ray", help="local: a process pool on this machine; ray: one Ray task per run (pip install 'mrpm[ray]').")]
 Address = Annotated[Optional[str], typer.Option("--address", metavar="ADDR", help="Ray cluster address (e.g. auto or HOST:6379); default: start a local Ray instance.")]
+Retries = Annotated[int, typer.Option("--retries", min=0, help="Times a job whose worker died (killed, a segfault, out of memory) is run again from its last checkpoint (local executor with --jobs 2 or more, and Ray).")]
 Shard = Annotated[Optional[str], typer.Option("--shard", metavar="I/N", help="Run only every N-th job starting at I (0 <= I < N), e.g. one SLURM array task each; no table is written. Run the sweep once more without --shard to gather the table.")]
 Grid = Annotated[Optional[list[str]], typer.Option("--grid", metavar="SECTION.KEY=V1,V2", help="Sweep a setting over values (repeatable: the product of all grid options), for every method and seed; each grid point gets its own runs (folder suffix such as -lr_actor=3e-4), table row and curve.")]
 SweepOut = Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help="Sweep folder (default: $MRPM_RUNS_DIR or runs/, then a name from the arguments). Run again to reuse finished runs.")]
@@ -48,8 +50,8 @@ def _split(text: str, known: tuple[str, ...], what: str) -> list[str]:
 
 def _sweep(kind: str, cases, labels: list[str], make_jobs, seeds: int, first_seed: int,
            preset, overrides, episodes, eval_seed, jobs, executor, address, out, device,
-           as_json, quiet, by: str, shard: str | None, threads: int | None, grid, logger
-           ) -> None:
+           as_json, quiet, by: str, shard: str | None, threads: int | None, grid, logger,
+           retries: int) -> None:
     check_logger(logger)
     if executor not in EXECUTORS:
         raise ConfigError(f"unknown executor {echo(repr(executor))} (known: {', '.join(EXECUTORS)})")
@@ -77,15 +79,15 @@ def _sweep(kind: str, cases, labels: list[str], make_jobs, seeds: int, first_see
     if part is not None:
         all_jobs = all_jobs[part[0]::part[1]]
     summary = run_sweep(all_jobs, sweep_dir, by, spec, executor, jobs, device, address, quiet,
-                        tables=part is None, threads=threads)
+                        tables=part is None, threads=threads, retries=retries)
     if as_json:
         emit_json(summary)
     elif part is None:
         typer.echo((sweep_dir / "table.md").read_text(), err=True)
         stderr.print(f"sweep written to {sweep_dir}", highlight=False)
+    for name, error in summary["errors"].items():  # after the table: what is missing from it
+        print(f"mrpm: job {name} failed: {one_line(error)}", file=sys.stderr, flush=True)
     if summary["failed"]:
-        stderr.print(f"mrpm: {len(summary['failed'])} run(s) failed: "
-                     f"{', '.join(summary['failed'])}", highlight=False)
         raise typer.Exit(1)
 
 
@@ -113,6 +115,7 @@ def compare(
     eval_seed: EvalSeed = 0,
     jobs: Jobs = 1,
     grid: Grid = None,
+    retries: Retries = 1,
     shard: Shard = None,
     threads: SweepThreads = None,
     executor: Executor = "local",
@@ -147,7 +150,7 @@ def compare(
 
     _sweep("compare", cases, names, make_jobs, seeds, first_seed, preset, overrides, episodes,
            eval_seed, jobs, executor, address, out, device, as_json, quiet, by="method", shard=shard,
-           threads=threads, grid=grid, logger=logger)
+           threads=threads, grid=grid, logger=logger, retries=retries)
 
 
 def ablate(
@@ -162,6 +165,7 @@ def ablate(
     eval_seed: EvalSeed = 0,
     jobs: Jobs = 1,
     grid: Grid = None,
+    retries: Retries = 1,
     shard: Shard = None,
     threads: SweepThreads = None,
     executor: Executor = "local",
@@ -187,4 +191,5 @@ def ablate(
 
     _sweep("ablate", cases, variants, make_jobs, seeds, first_seed, preset, overrides,
            episodes, eval_seed, jobs, executor, address, out, device, as_json, quiet,
-           by="variant", shard=shard, threads=threads, grid=grid, logger=logger)
+           by="variant", shard=shard, threads=threads, grid=grid, logger=logger,
+           retries=retries)

@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import replace
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Iterator, Optional
 
 import typer
 import yaml
 
 from ..config import ConfigError
-from ..errors import echo
-from ..runs.folder import runs_dir
+from ..errors import WriteError, echo
+from ..runs.folder import runs_dir, shown_path
+from ..runs.lock import hold
 from ..runs.loggers import check_logger
 from ..runs.training import (check_run_folder, default_run_name, load_run_config, new_run,
                              trained_generations, train as train_run)
@@ -34,6 +36,19 @@ class Variant(str, Enum):
     u = "u"
     ur = "ur"
     uc = "uc"
+
+
+@contextmanager
+def resumable(run_dir: Path) -> Iterator[None]:
+    """A failed write says how to go on when the run has a checkpoint to go on from."""
+    try:
+        yield
+    except WriteError as exc:
+        if not trained_generations(run_dir):
+            raise
+        raise WriteError(f"{exc}; the run is intact at generation "
+                         f"{trained_generations(run_dir)}: continue it with --resume "
+                         f"{echo(shown_path(run_dir))}") from None
 
 
 def train(
@@ -62,16 +77,18 @@ def train(
             raise ConfigError("--resume takes the run's own config; only --generations, "
                               "--device, --threads, --json and --quiet may be given with it")
         run_dir = check_run_folder(resume, "--resume")
-        cfg = load_run_config(run_dir)
-        if generations is not None and generations != cfg.train.generations:
-            done = trained_generations(run_dir)
-            if generations < done:
-                raise ConfigError(f"{echo(run_dir)} has trained {done} generations: "
-                                  f"--generations {generations} would shorten it (a resume "
-                                  f"only continues a run; give {done} or more)")
-            # the new target; config.yaml says so once the checkpoint has loaded
-            cfg = replace(cfg, train=replace(cfg.train, generations=generations)).validate()
-        summary = train_run(cfg, run_dir, dev, resume=True, quiet=quiet, logger=logger)
+        with hold(run_dir), resumable(run_dir):  # one writer: a second is refused, exit 2
+            cfg = load_run_config(run_dir)
+            if generations is not None and generations != cfg.train.generations:
+                done = trained_generations(run_dir)
+                if generations < done:
+                    raise ConfigError(f"{echo(run_dir)} has trained {done} generations: "
+                                      f"--generations {generations} would shorten it (a "
+                                      f"resume only continues a run; give {done} or more)")
+                # the new target; config.yaml says so once the checkpoint has loaded
+                cfg = replace(cfg, train=replace(cfg.train, generations=generations)).validate()
+            summary = train_run(cfg, run_dir, dev, resume=True, quiet=quiet,
+                                logger=logger)
     else:
         sets = list(overrides or [])
         if method is not None:
@@ -84,7 +101,7 @@ def train(
             sets.append(f"train.seed={seed}")
         cfg = load_config(preset, case, sets)
         run_dir = out or runs_dir() / default_run_name(cfg)
-        with new_run(cfg, run_dir):
+        with new_run(cfg, run_dir), resumable(run_dir):
             summary = train_run(cfg, run_dir, dev, quiet=quiet, logger=logger)
     if as_json:
         emit_json(summary)

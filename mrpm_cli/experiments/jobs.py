@@ -18,6 +18,7 @@ from ..evaluation import evaluate_into, scripted_policy
 from ..names import SCRIPTED
 from .grid import grid_suffix
 from ..runs.folder import claim_folder, json_text, shown_path, write_records, write_text_atomic
+from ..runs.lock import hold
 
 RESULT = "result.json"
 
@@ -141,10 +142,18 @@ def finished_result(sweep_dir: Path, job: Job) -> dict | None:
 
 
 def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1,
-            shown_dir: str | None = None) -> dict:
+            shown_dir: str | None = None, wait: bool = False) -> dict:
     """Run one job to its end (reusing whatever of it is already on disk) and return its
-    result, also written to ``result.json`` in the job's folder. Paths in the result name
-    the sweep folder as ``shown_dir`` (default: ``shown_path(sweep_dir)``)."""
+    result, also written to ``result.json`` in the job's folder, holding the folder's lock
+    throughout (``FolderBusy`` if another process holds it, unless ``wait``: then after
+    it, most often to find its result). Paths in the result name the sweep folder as
+    ``shown_dir`` (default: ``shown_path(sweep_dir)``)."""
+    with hold(job_folder(sweep_dir, job), wait=wait):
+        return _run_job(job, sweep_dir, device, threads, shown_dir)
+
+
+def _run_job(job: Job, sweep_dir: Path, device: str, threads: int,
+             shown_dir: str | None) -> dict:
     from ..device import resolve_device, set_threads
     from ..runs.training import best_team_policy, new_run, train
 
@@ -179,5 +188,5 @@ def run_job(job: Job, sweep_dir: Path, device: str = "cpu", threads: int = 1,
                                        job.episodes, job.eval_seed, dev, quiet=True)
     result["seconds"] = round(time.perf_counter() - t0, 3)
     result = located(result, shown)
-    write_text_atomic(folder / RESULT, json_text(result, indent=1))
+    write_text_atomic(folder / RESULT, json_text(result, indent=1), "the job's result")
     return result

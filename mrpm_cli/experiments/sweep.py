@@ -8,12 +8,13 @@ jobs and resumes the others.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import yaml
 
 from ..config import ConfigError
-from ..errors import echo
+from ..errors import echo, one_line
 from ..progress import progress_bar, stderr
 from ..stopping import Stopped
 from ..runs.folder import SWEEP, claim_folder, json_text, shown_path, write_text_atomic
@@ -25,19 +26,22 @@ from .tables import csv_text, markdown, row_key, table_rows
 
 def run_sweep(jobs: list[Job], sweep_dir: Path, by: str, spec: dict, executor: str = "local",
               workers: int = 1, device: str = "cpu", address: str | None = None,
-              quiet: bool = False, tables: bool = True, threads: int | None = None) -> dict:
-    """Run (or reuse) every job, then (with ``tables``) write the table, the figures and
-    results.json.
-    Returns the summary that ``--json`` prints; ``summary["failed"]`` lists failed jobs."""
+              quiet: bool = False, tables: bool = True, threads: int | None = None,
+              retries: int = 1) -> dict:
+    """Run (or reuse) every job (one whose worker died again up to ``retries`` times),
+    then (with ``tables``) write the table, the figures and results.json.
+    Returns the summary that ``--json`` prints; ``summary["failed"]`` lists failed jobs
+    and ``summary["errors"]`` says why each failed."""
     for job in jobs:
         job.config()  # bad input stops the sweep before any work
     # a sweep interrupted once it holds a job's folder stays, to be run again
-    with claim_folder(sweep_dir, "sweep", keep=lambda: _holds_jobs(sweep_dir)):
+    # shared by the sweep's shards and copies: each job holds its own folder's lock
+    with claim_folder(sweep_dir, "sweep", keep=lambda: _holds_jobs(sweep_dir), lock=False):
         check_sweep_command(sweep_dir, spec["command"])
         write_text_atomic(sweep_dir / SWEEP, yaml.safe_dump(spec, sort_keys=False))
         try:
             return _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet,
-                        tables, threads)
+                        tables, threads, retries)
         except Stopped:
             raise Stopped("stopped (SIGTERM); the running jobs checkpointed: run the same "
                           "command again to go on") from None
@@ -63,14 +67,18 @@ def check_sweep_command(sweep_dir: Path, command: str) -> None:
 
 
 def _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet, tables,
-         threads) -> dict:
+         threads, retries) -> dict:
     results, failed = [], []
+
+    def notify(message: str) -> None:  # a retry, a job another copy holds
+        if not quiet:
+            print(one_line(message), file=sys.stderr, flush=True)
+
     with progress_bar(f"sweep {sweep_dir.name}", len(jobs), quiet) as bar:
         for job, result in run_jobs(jobs, sweep_dir, executor, workers, device, address,
-                                        threads):
+                                    threads, retries, notify):
             if "error" in result:
-                failed.append(result)
-                stderr.print(f"job {job.name} failed: {result['error']}", highlight=False)
+                failed.append(result)  # said once, at the end
             else:
                 results.append(result)
                 if not quiet and not stderr.is_terminal:
@@ -80,7 +88,8 @@ def _run(jobs, sweep_dir, by, spec, executor, workers, device, address, quiet, t
     order = list(dict.fromkeys(row_key(j.to_dict(), by) for j in jobs))
     rows = table_rows(results, by, order)
     summary = {"sweep": shown_path(sweep_dir), "rows": rows, "jobs": len(jobs),
-               "failed": [f["name"] for f in failed]}
+               "failed": [f["name"] for f in failed],
+               "errors": {f["name"]: f["error"] for f in failed}}
     if not tables:
         return summary
     episodes = jobs[0].episodes if jobs else 0

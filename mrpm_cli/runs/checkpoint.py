@@ -10,7 +10,7 @@ from pathlib import Path
 import torch
 
 from ..config import ConfigError
-from ..paths import atomic_write
+from ..paths import save_torch
 
 _NAME = re.compile(r"^gen-(\d{9})\.pt$")
 
@@ -26,8 +26,7 @@ def checkpoint_dir(run_dir: Path) -> Path:
 def save_checkpoint(run_dir: Path, generation: int, state: dict, keep: int) -> Path:
     """Write ``state`` as checkpoints/gen-<generation>.pt atomically; prune to ``keep``."""
     path = checkpoint_dir(run_dir) / f"gen-{generation:09d}.pt"
-    with atomic_write(path) as tmp:
-        torch.save(state, tmp)
+    save_torch(path, state, "the checkpoint")
     for old in list_checkpoints(run_dir)[:-keep]:
         old.unlink(missing_ok=True)
     return path

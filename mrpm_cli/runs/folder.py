@@ -3,9 +3,10 @@
 Every command that writes into a folder claims it first with ``claim_folder``, which says
 what the folder holds (``folder_kind``: a training run, an evaluation, a sweep, nothing, or
 something else) and refuses a folder of another kind, or one that is not mrpm's, before
-anything is written. A command that then fails (bad input found late, an error, Ctrl-C)
-takes back what it added, unless the folder already holds something worth keeping (a
-training run's checkpoint), so the disk is left as it was found.
+anything is written, and holds the folder's lock (``lock.hold``: a second writer is
+refused, naming the first). A command that then fails (bad input found late, an error,
+Ctrl-C) takes back what it added, unless the folder already holds something worth keeping
+(a training run's checkpoint), so the disk is left as it was found.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ import yaml
 
 from ..config import Config, ConfigError, to_yaml
 from ..errors import echo
-from ..paths import check_path, make_folders, remove, remove_folders, write_text_atomic
+from ..paths import check_path, in_use, make_folders, remove, remove_folders, write_text_atomic
+from .lock import LOCK, hold
 
 __all__ = ["claim_folder", "folder_kind", "json_text", "runs_dir", "write_records",
            "write_text_atomic"]
@@ -40,6 +42,8 @@ KINDS = {"train": "a training run", "evaluate-baseline": "an evaluation",
          "evaluate-run": "an evaluation", "sweep": "a sweep", "tune": "a tuning study"}
 _NOUN = {"train": "a run", "evaluate-baseline": "an evaluation", "evaluate-run": "an evaluation",
          "sweep": "a sweep", "tune": "a tuning study"}
+FOLDER = {"train": "run folder", "evaluate-baseline": "evaluation folder",
+          "evaluate-run": "evaluation folder", "sweep": "sweep folder", "tune": "study folder"}
 
 
 def runs_dir() -> Path:
@@ -58,7 +62,7 @@ def folder_kind(path: Path) -> str | None:
     if not path.is_dir():
         return "file"
     try:
-        names = set(os.listdir(path))
+        names = set(os.listdir(path)) - {LOCK}
     except OSError as exc:
         raise ConfigError(f"cannot read the folder {echo(path)}: {exc.strerror}") from None
     if not names:
@@ -100,25 +104,28 @@ def check_claim(path: Path, kind: str, what: str = "--out") -> str | None:
 
 @contextmanager
 def claim_folder(path: Path, kind: str, keep: Callable[[], bool] | None = None,
-                 what: str = "--out") -> Iterator[Path]:
-    """``with claim_folder(p, "train"):`` write into ``p``. Refuses (ConfigError, before
-    anything is written) a file, a foreign folder, or a folder of another kind. If the
-    block fails, whatever it added to ``p`` (``p`` itself, and parent folders, when they
-    were made here) is removed again, unless ``keep()`` says it holds something to keep."""
+                 what: str = "--out", lock: bool = True) -> Iterator[Path]:
+    """``with claim_folder(p, "train"):`` write into ``p``, holding its lock (unless not
+    ``lock``: a sweep's folder, which its shards share; each job locks its own). Refuses
+    (ConfigError, before anything is written) a file, a foreign folder, a folder of another
+    kind, or one another process holds. If the block fails, whatever it added to ``p``
+    (``p`` itself, and parent folders, when they were made here) is removed again, unless
+    ``keep()`` says it holds something to keep."""
     path = check_path(path, f"{what} folder")
     check_claim(path, kind, what)
     made = make_folders(path, f"{what} folder")
-    before = None if path in made else set(os.listdir(path))  # None: the folder is ours
     try:
-        yield path
+        with hold(path, what=FOLDER[kind]) if lock else in_use(path):
+            before = set() if path in made else set(os.listdir(path)) - {LOCK}
+            try:
+                yield path
+            except BaseException:
+                if not (keep is not None and _safe(keep)):
+                    for name in set(os.listdir(path)) - before - {LOCK}:
+                        remove(path / name)
+                raise
     except BaseException:
-        if not (keep is not None and _safe(keep)):
-            if before is None:
-                remove(path)
-                remove_folders(made[:-1])
-            else:
-                for name in set(os.listdir(path)) - before:
-                    remove(path / name)
+        remove_folders(made)  # each only if empty: a kept run stays
         raise
 
 
@@ -194,9 +201,9 @@ def _finite(obj):
 def write_records(path: Path, cfg: Config, kind: str) -> Path:
     """Write a claimed folder's records: config.yaml, command.txt and meta.yaml (kind,
     version, git SHA)."""
-    write_text_atomic(path / "config.yaml", to_yaml(cfg))
-    write_text_atomic(path / "command.txt", shown_command(sys.argv[1:]) + "\n")
+    write_text_atomic(path / "config.yaml", to_yaml(cfg), "the config")
+    write_text_atomic(path / "command.txt", shown_command(sys.argv[1:]) + "\n", "the command")
     meta = {"kind": kind, "mrpm_version": package_version(), "git_sha": git_sha(),
             "created": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-    write_text_atomic(path / META, yaml.safe_dump(meta, sort_keys=False))
+    write_text_atomic(path / META, yaml.safe_dump(meta, sort_keys=False), "the run's record")
     return path

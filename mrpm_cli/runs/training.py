@@ -22,7 +22,7 @@ import yaml
 from ..config import (Config, ConfigError, apply_override, from_dict, parse_case, to_yaml,
                       without_retired)
 from ..errors import echo
-from ..paths import atomic_write, check_path
+from ..paths import check_path, save_torch
 from ..learners.trainer import Trainer
 from ..policies.networks import TeamActors, team_policy
 from ..progress import bars_enabled, progress_bar, stderr
@@ -31,6 +31,7 @@ from .checkpoint import (CheckpointError, checkpoint_generation, list_checkpoint
                          load_checkpoint, save_checkpoint)
 from .folder import claim_folder, folder_kind, shown_path, write_records, write_text_atomic
 from .h5 import read_table, write_atomic_table
+from .lock import holds_run_folder
 from .loggers import make_logger
 
 METRICS = "metrics.h5"
@@ -118,16 +119,16 @@ class MetricsLog:
     def write(self) -> None:
         if self.columns:
             write_atomic_table(self.path, {k: np.asarray(v) for k, v in self.columns.items()},
-                               self.attrs)
+                               self.attrs, "the metrics")
             for view in self.views:
                 view.write(self.columns)
 
 
 def _write_best(run_dir: Path, trainer: Trainer) -> None:
-    with atomic_write(run_dir / BEST) as tmp:
-        torch.save({"team": trainer.best_team().cpu(), "generation": trainer.generation,
-                    "test_fitness": trainer.best_test_fitness,
-                    "test_success_rate": trainer.best_test_success}, tmp)
+    save_torch(run_dir / BEST, {"team": trainer.best_team().cpu(),
+                                "generation": trainer.generation,
+                                "test_fitness": trainer.best_test_fitness,
+                                "test_success_rate": trainer.best_test_success}, "the best team")
 
 
 @contextmanager
@@ -144,6 +145,7 @@ def new_run(cfg: Config, run_dir: Path) -> Iterator[Path]:
         yield d
 
 
+@holds_run_folder  # one writer: a second (train --resume, a sweep, a tuning trial) exits 2
 def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False,
           quiet: bool = False, logger: str = "none", watch=None) -> dict:
     """Train to ``cfg.train.generations`` (or the env-step or wall-time cap), checkpointing
