@@ -53,15 +53,21 @@ def wait_for(condition, proc, seconds=180):
     assert condition(), "the subprocess never got there"
 
 
+@pytest.fixture(scope="module")
+def ref(tmp_path_factory):
+    """An undisturbed smoke run of 6 generations, a checkpoint at each."""
+    run_dir = tmp_path_factory.mktemp("ref") / "run"
+    assert main(["train", *SMOKE, "-g", "6", "--out", str(run_dir)]) == 0
+    return run_dir
+
+
 # ------------------------------------------------------------------ one writer per run
 
-def test_a_second_writer_is_refused_and_the_first_run_is_undisturbed(tmp_path, capsys):
+def test_a_second_writer_is_refused_and_the_first_run_is_undisturbed(ref, tmp_path, capsys):
     """While a run trains (frozen by SIGSTOP, so that it surely holds its lock), a second
     `train --resume` exits 2 at once with one line naming the holder and leaves every
     file as it was; readers do not wait for it. Let go, the run ends as an undisturbed
     one; a holder killed with SIGKILL leaves no claim: a resume takes its run over."""
-    ref = tmp_path / "ref"
-    assert train([*SMOKE[2:], "-g", "6", "--out", str(ref)], capsys)[0] == 0
     for ending in ("continued", "killed"):
         run_dir = tmp_path / ending
         proc = subprocess.Popen([*CLI, "train", *SMOKE, "-g", "6", "--out", str(run_dir)],
@@ -73,7 +79,7 @@ def test_a_second_writer_is_refused_and_the_first_run_is_undisturbed(tmp_path, c
             code, _, err = train_resume(run_dir, 6, capsys)
             line = one_line(err, code, 2)
             assert f"run folder {run_dir} is in use" in line and f"(pid {proc.pid} on host " \
-                in line and "started 20" in line and "--out " + str(run_dir) in line, line
+                in line and "started 20" in line and "mrpm train --preset smoke -q" in line, line
             code, _, err = run(["plot", str(run_dir), "--out", str(tmp_path / "c.png")], capsys)
             assert code == 0, err  # a reader does not wait for the writer
             assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()} == files
@@ -117,8 +123,7 @@ def test_readers_read_a_run_while_it_trains(tmp_path, capsys):
     for cols in seen:
         k = len(cols["generation"])
         assert k >= 1 and cols["generation"].tolist() == list(range(k))
-        for key in cols:
-            assert (cols[key] == final[key][:k]).all(), key
+        assert_same(cols, {key: final[key][:k] for key in cols})
 
 
 # ------------------------------------------------------------ a failed write: one line
@@ -143,25 +148,28 @@ def full_disk(monkeypatch):
     return arm
 
 
-@pytest.mark.parametrize("target, what", [("metrics.h5", "the metrics"),
-                                          ("gen-", "the checkpoint"),
-                                          ("best_team.pt", "the best team")])
+@pytest.mark.parametrize("target, what, intact", [("metrics.h5", "the metrics", 2),
+                                                  ("gen-", "the checkpoint", 2),
+                                                  ("best_team.pt", "the best team", 3)])
 def test_a_full_disk_in_training_is_one_line_and_the_run_resumes_exactly(
-        target, what, tmp_path, capsys, full_disk):
-    ref, run_dir = tmp_path / "ref", tmp_path / "run"
-    assert train([*SMOKE[2:], "-g", "4", "--out", str(ref)], capsys)[0] == 0
+        target, what, intact, ref, tmp_path, capsys, full_disk):
+    """A run from generation 2 to 6, each checkpoint written metrics first, then the
+    checkpoint, then the best team: the first write that fails ends it."""
+    run_dir = tmp_path / "run"
     assert train([*SMOKE[2:], "-g", "2", "--out", str(run_dir)], capsys)[0] == 0
     before = {p.name: p.read_bytes() for p in (run_dir / "checkpoints").iterdir()}
     full_disk(target)
-    code, _, err = train_resume(run_dir, 4, capsys)
+    code, _, err = train_resume(run_dir, 6, capsys)
     line = one_line(err, code, 1)
     assert line.startswith(f"mrpm: error: cannot write {what} {run_dir}/") and \
-        "No space left on device (ENOSPC); the run is intact at generation 2: continue " \
-        f"it with --resume {run_dir}" in line, line
+        f"No space left on device (ENOSPC); the run is intact at generation {intact}: " \
+        f"continue it with --resume {run_dir}" in line, line
     assert temporaries(tmp_path) == [] and not (run_dir / LOCK).exists()
-    assert {p.name: p.read_bytes() for p in (run_dir / "checkpoints").iterdir()} == before
+    assert checkpoint_generation(list_checkpoints(run_dir)[-1]) == intact
+    if intact == 2:
+        assert {p.name: p.read_bytes() for p in (run_dir / "checkpoints").iterdir()} == before
     full_disk("nothing")
-    code, _, err = train_resume(run_dir, 4, capsys)
+    code, _, err = train_resume(run_dir, 6, capsys)
     assert code == 0, err
     assert_same(metrics(ref), metrics(run_dir))
 
@@ -205,33 +213,32 @@ def _file_size_limit(limit):
     return preexec
 
 
-def test_a_file_size_limit_is_one_line_and_the_run_resumes_exactly(tmp_path, capsys):
+def test_a_file_size_limit_is_one_line_and_the_run_resumes_exactly(ref, tmp_path, capsys):
     """As under `ulimit -f`: the first checkpoint past the limit fails with EFBIG (not
     SIGXFSZ: that signal is ignored), one line, exit 1, no temporary file; without the
     limit the run resumes to an undisturbed run's metrics. A sweep's worker processes
     inherit the limit: the learned job fails in one line, the scripted one is in the
     table."""
-    ref, run_dir = tmp_path / "ref", tmp_path / "run"
-    assert train([*SMOKE[2:], "-g", "4", "--out", str(ref)], capsys)[0] == 0
+    run_dir = tmp_path / "run"
     assert train([*SMOKE[2:], "-g", "2", "--out", str(run_dir)], capsys)[0] == 0
     size = max(p.stat().st_size for p in (run_dir / "checkpoints").iterdir())
-    limited = subprocess.run([*CLI, "train", "--resume", str(run_dir), "-g", "4", "-q"],
+    limited = subprocess.run([*CLI, "train", "--resume", str(run_dir), "-g", "6", "-q"],
                              capture_output=True, text=True, timeout=300,
                              preexec_fn=_file_size_limit(size // 2))
     line = one_line(limited.stderr, limited.returncode, 1)
     assert "cannot write the checkpoint" in line and "File too large (EFBIG)" in line, line
     assert temporaries(tmp_path) == []
     assert checkpoint_generation(list_checkpoints(run_dir)[-1]) == 2
-    code, _, err = train_resume(run_dir, 4, capsys)
+    code, _, err = train_resume(run_dir, 6, capsys)
     assert code == 0, err
     assert_same(metrics(ref), metrics(run_dir))
     out = tmp_path / "sweep"
-    limited = subprocess.run([*CLI, "compare", "--methods", "de,greedy", "--seeds", "1",
+    limited = subprocess.run([*CLI, "compare", "--methods", "mrpm,greedy", "--seeds", "1",
                               "--jobs", "2", "--json", *SWEEP, "--out", str(out)],
                              capture_output=True, text=True, timeout=300,
                              preexec_fn=_file_size_limit(size // 2))
     line = one_line(limited.stderr, limited.returncode, 1)
-    assert line.startswith("mrpm: job 2v3-de-full-s0 failed: cannot write the checkpoint ") \
+    assert line.startswith("mrpm: job 2v3-mrpm-full-s0 failed: cannot write the checkpoint ") \
         and line.endswith("File too large (EFBIG)"), line
     assert [r["row"] for r in json.loads(limited.stdout)["rows"]] == ["greedy"]
     assert temporaries(tmp_path) == []

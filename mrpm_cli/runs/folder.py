@@ -121,12 +121,19 @@ def claim_folder(path: Path, kind: str, keep: Callable[[], bool] | None = None,
                 yield path
             except BaseException:
                 if not (keep is not None and _safe(keep)):
-                    for name in set(os.listdir(path)) - before - {LOCK}:
+                    for name in set(_names(path)) - before - {LOCK}:
                         remove(path / name)
                 raise
     except BaseException:
         remove_folders(made)  # each only if empty: a kept run stays
         raise
+
+
+def _names(path: Path) -> list[str]:
+    try:
+        return os.listdir(path)
+    except OSError:  # gone (removed or moved while in use): nothing to take back
+        return []
 
 
 def _safe(keep: Callable[[], bool]) -> bool:

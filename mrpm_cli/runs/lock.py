@@ -140,6 +140,6 @@ def _holder(fd: int) -> str:
     me = _read(fd)
     if me is None:
         return "another process"
-    return (f"{echo(me.get('command'), 120)} (pid {me['pid']} on host "
+    return (f"{echo(me.get('command'))} (pid {me['pid']} on host "
             f"{echo(me.get('host'), 80)}, started {me.get('started')})")
 
