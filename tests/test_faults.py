@@ -261,12 +261,14 @@ def test_a_run_folder_moved_away_while_it_trains_is_one_line(tmp_path):
 
 # --------------------------------------------------- a sweep outlives a dead worker
 
-TWO_JOBS = ["ablate", "--rewards", "u,uc", "--seeds", "1", "--jobs", "2", "--threads", "1",
-            *SWEEP, "--set", "train.generations=12"]
+TWO_JOBS = ["compare", "--methods", "mrpm,maddpg", "--seeds", "1", "--jobs", "2",
+            "--threads", "1", *SWEEP, "--set", "train.generations=12"]
+JOBS = ("2v3-mrpm-full-s0", "2v3-maddpg-full-s0")
 
 
-def _sweep(out, *extra):
-    return subprocess.Popen([*CLI, *TWO_JOBS, "--json", "--out", str(out), *extra],
+def _sweep(out, *extra, quiet=True):
+    argv = [a for a in TWO_JOBS if quiet or a != "-q"]
+    return subprocess.Popen([*CLI, *argv, "--json", "--out", str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
 
@@ -296,13 +298,15 @@ def undisturbed(tmp_path_factory):
 
 def test_a_killed_worker_fails_its_job_only_and_the_job_is_retried(tmp_path, undisturbed):
     out = tmp_path / "sweep"
-    proc = _sweep(out)
-    _kill_when_checkpointed(out, "2v3-mrpm-u-s0", proc)
+    proc = _sweep(out, quiet=False)
+    _kill_when_checkpointed(out, JOBS[0], proc)
     stdout, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
+    assert (f"job {JOBS[0]}: its worker died (killed by SIGKILL); running it again from its "
+            f"checkpoint (1 of 1)\n") in err
     assert json.loads(stdout)["failed"] == []
-    assert [r["row"] for r in json.loads(stdout)["rows"]] == ["MRPM-u", "MRPM-uc"]
-    for job in ("2v3-mrpm-u-s0", "2v3-mrpm-uc-s0"):
+    assert [r["row"] for r in json.loads(stdout)["rows"]] == ["MRPM", "MADDPG"]
+    for job in JOBS:
         assert_same(metrics(undisturbed / "runs" / job), metrics(out / "runs" / job))
     assert temporaries(out) == [] and list(out.rglob(LOCK)) == []
 
@@ -310,16 +314,16 @@ def test_a_killed_worker_fails_its_job_only_and_the_job_is_retried(tmp_path, und
 def test_with_no_retries_a_killed_worker_is_one_line_and_exit_1(tmp_path, undisturbed):
     out = tmp_path / "sweep"
     proc = _sweep(out, "--retries", "0")
-    _kill_when_checkpointed(out, "2v3-mrpm-u-s0", proc)
+    _kill_when_checkpointed(out, JOBS[0], proc)
     stdout, err = proc.communicate(timeout=600)
     assert one_line(err, proc.returncode, 1) == (
-        "mrpm: job 2v3-mrpm-u-s0 failed: its worker died (killed by SIGKILL), "
+        "mrpm: job 2v3-mrpm-full-s0 failed: its worker died (killed by SIGKILL), "
         "with --retries 0")
-    assert [r["row"] for r in json.loads(stdout)["rows"]] == ["MRPM-uc"]
+    assert [r["row"] for r in json.loads(stdout)["rows"]] == ["MADDPG"]
     assert (out / "table.md").is_file()
     again = _sweep(out)  # the same command goes on from the killed job's checkpoint
     stdout, err = again.communicate(timeout=600)
     assert again.returncode == 0, err
-    for job in ("2v3-mrpm-u-s0", "2v3-mrpm-uc-s0"):
+    for job in JOBS:
         assert_same(metrics(undisturbed / "runs" / job), metrics(out / "runs" / job))
     assert temporaries(out) == []
