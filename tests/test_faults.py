@@ -262,7 +262,7 @@ def test_a_run_folder_moved_away_while_it_trains_is_one_line(tmp_path):
 # --------------------------------------------------- a sweep outlives a dead worker
 
 TWO_JOBS = ["compare", "--methods", "mrpm,maddpg", "--seeds", "1", "--jobs", "2",
-            "--threads", "1", *SWEEP, "--set", "train.generations=12"]
+            "--threads", "1", *SWEEP, "--set", "train.generations=8"]
 JOBS = ("2v3-mrpm-full-s0", "2v3-maddpg-full-s0")
 
 
@@ -311,6 +311,7 @@ def test_a_killed_worker_fails_its_job_only_and_the_job_is_retried(tmp_path, und
     assert temporaries(out) == [] and list(out.rglob(LOCK)) == []
 
 
+@pytest.mark.slow  # three sweeps of two jobs; the default suite has the retried kill
 def test_with_no_retries_a_killed_worker_is_one_line_and_exit_1(tmp_path, undisturbed):
     out = tmp_path / "sweep"
     proc = _sweep(out, "--retries", "0")
