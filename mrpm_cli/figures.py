@@ -11,7 +11,7 @@ import numpy as np
 from . import names
 from .config import ConfigError, SceneConfig
 from .errors import echo
-from .paths import atomic_write, check_path
+from .paths import atomic_write, check_path, check_writable
 
 GROUP_BY = ("auto", "method", "variant", "run")
 X_AXES = {"generation": "generation", "env_steps": "environment steps",
@@ -47,6 +47,7 @@ def figure_target(out: Path, what: str = "--out") -> Path:
 
     if fmt not in FigureCanvasBase.get_supported_filetypes():
         raise ConfigError(f"cannot write a figure as '.{echo(fmt)}' (use .png, .pdf or .svg)")
+    check_writable(out.parent, "figure's folder")
     return out
 
 

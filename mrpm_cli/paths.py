@@ -80,6 +80,17 @@ def check_path(path: str | os.PathLike, what: str = "path") -> Path:
     return p
 
 
+def check_writable(folder: Path, what: str = "folder") -> None:
+    """ConfigError (bad input, before any work) unless files can be made in ``folder``, or
+    where it is still to be made, in the nearest folder above it that exists."""
+    for f in (Path(folder), *Path(folder).parents):
+        if f.exists():
+            if f.is_dir() and not os.access(f, os.W_OK | os.X_OK):
+                raise ConfigError(f"cannot write into the {what} {echo(f)}: it is read-only "
+                                  f"or not ours to write")
+            return
+
+
 def make_folders(folder: Path, what: str = "folder") -> list[Path]:
     """Create ``folder`` and its missing parents; returns the folders made, deepest last
     (for ``remove_folders``). ConfigError if they cannot be made."""

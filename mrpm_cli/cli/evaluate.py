@@ -14,7 +14,7 @@ from ..config import ConfigError, with_eval
 from ..errors import echo
 from ..evaluation import Summary, evaluate_into, scripted_policy
 from ..names import SCRIPTED
-from ..paths import check_path
+from ..paths import check_path, check_writable
 from ..progress import stderr
 from ..runs.folder import check_claim, claim_folder, runs_dir, write_records
 from ..runs.training import best_team_policy, load_run_config
@@ -61,6 +61,8 @@ def evaluate(
             # another case: its episodes go to a folder of their own, the run stays as it is
             folder = runs_dir() / f"eval-{run.name}-{cfg.scene.case}-s{seed}"
             check_claim(folder, kind)
+        if folder is None:
+            check_writable(run, "run folder")  # eval.h5 goes into it
 
         def make_policy(env):
             return policy

@@ -88,6 +88,9 @@ def _acquire(folder: Path, wait: bool, what: str) -> tuple[int, dict | None]:
     while True:
         try:
             fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except FileNotFoundError:  # a holder we waited for removed the folder it had made
+            make_folders(folder, what)
+            continue
         except OSError as exc:
             raise ConfigError(f"cannot write into the {what} {echo(folder)}: "
                               f"{exc.strerror or exc}") from None
