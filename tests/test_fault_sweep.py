@@ -87,11 +87,14 @@ def test_a_sweep_outlives_killed_workers_and_a_second_copy(tmp_path):
     log = [f"{time.time() - t0:6.1f} s: second copy started"]
     kills = 0
     for _ in range(KILLS):
-        time.sleep(rng.uniform(1.0, 6.0))
+        time.sleep(rng.uniform(2.0, 15.0))  # the seeded moment; then the next worker at work
         running = holders(out, set(copies))
+        while not running and (first.poll() is None or second.poll() is None):
+            time.sleep(0.1)
+            running = holders(out, set(copies))
         if not running:
-            log.append(f"{time.time() - t0:6.1f} s: no worker holds a job")
-            continue
+            log.append(f"{time.time() - t0:6.1f} s: both copies ended before this kill")
+            break
         pid = rng.choice(sorted(running))
         try:
             os.kill(pid, signal.SIGKILL)
