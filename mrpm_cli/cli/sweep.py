@@ -31,7 +31,7 @@ Episodes = Annotated[Optional[int], typer.Option("--episodes", "-n", min=1, help
 EvalSeed = Annotated[int, typer.Option("--eval-seed", min=0, help="Evaluation seed (episodes disjoint from training).")]
 Jobs = Annotated[int, typer.Option("--jobs", "-j", min=1, help="Local executor: runs at once; each gets cores/jobs torch threads.")]
 SweepThreads = Annotated[Optional[int], typer.Option("--threads", min=1, help="Local executor: torch threads per run (default: cores / --jobs).")]
-Executor = Annotated[str, typer.Option("--executor", metavar="local|ray", help="local: a process pool on this machine; ray: one Ray task per run (pip install 'mrpm[ray]').")]
+Executor = Annotated[str, typer.Option("--executor", metavar="local|ray", help="local: worker processes on this machine, one per running job; ray: one Ray task per run (pip install 'mrpm[ray]').")]
 Address = Annotated[Optional[str], typer.Option("--address", metavar="ADDR", help="Ray cluster address (e.g. auto or HOST:6379); default: start a local Ray instance.")]
 Retries = Annotated[int, typer.Option("--retries", min=0, help="Times a job whose worker died (killed, a segfault, out of memory) is run again from its last checkpoint (local executor with --jobs 2 or more, and Ray).")]
 Shard = Annotated[Optional[str], typer.Option("--shard", metavar="I/N", help="Run only every N-th job starting at I (0 <= I < N), e.g. one SLURM array task each; no table is written. Run the sweep once more without --shard to gather the table.")]
