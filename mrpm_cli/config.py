@@ -171,8 +171,19 @@ class NetConfig:
     encoder: str = "mlp"
     embed_width: int = 32  # units of the entity encoder's token embeddings
     layer_norm: bool = False  # LayerNorm (no parameters) before every hidden ReLU
+    # What an actor outputs (policies/plan.py): "accel" is the paper's 5 action values;
+    # "plan" logits over (intruder, mode), modes pursue or hold at one of the case assign's
+    # hold_radii, flown by assign's controller (Assign.fly); needs --method dagger
+    action: str = "accel"
+    decision_every: int = 1  # with action plan: steps a choice is held (1: chosen every step)
 
     def validate(self) -> None:
+        _require(self.action in ("accel", "plan"),
+                 f"net.action must be 'accel' or 'plan', not {echo(repr(self.action))}")
+        _require(self.decision_every >= 1, "net.decision_every must be at least 1")
+        _require(self.action != "plan" or self.encoder == "mlp",
+                 "net.action plan needs net.encoder mlp (the entity encoder has no "
+                 "per-intruder head yet)")
         _require(self.encoder in ("mlp", "entity"),
                  f"net.encoder must be 'mlp' or 'entity', not {echo(repr(self.encoder))}")
         _require(self.embed_width >= 1, "net.embed_width must be positive")
@@ -286,10 +297,36 @@ class DEConfig:
 
 
 @dataclass(frozen=True)
+class DAggerConfig:
+    """DAgger for plan-level actors (not in the paper; learners/methods/dagger.py)."""
+
+    episodes: int = 64  # training episodes per generation, played in one batch
+    teacher: str = "lookahead"  # who labels the states: lookahead | assign
+    label_every: int = 10  # the states of every this many steps are labelled
+    beta: float = 0.5  # share of a generation's episodes flown by assign at generation 0
+    beta_decay: float = 0.5  # beta is multiplied by this every generation
+    dataset: int = 100_000  # labelled states kept (the newest)
+    updates: int = 200  # cross-entropy minibatch steps per generation
+    batch_size: int = 512  # labelled states per minibatch step
+    lr: float = 0.001  # Adam
+
+    def validate(self) -> None:
+        _require(self.teacher in ("lookahead", "assign"),
+                 f"dagger.teacher must be 'lookahead' or 'assign', not {echo(repr(self.teacher))}")
+        _require(1 <= self.episodes <= MAX_BATCH, f"dagger.episodes must be in 1..{MAX_BATCH}")
+        for name in ("label_every", "dataset", "batch_size"):
+            _require(getattr(self, name) >= 1, f"dagger.{name} must be at least 1")
+        _require(self.updates >= 0, "dagger.updates must not be negative")
+        _require(0 <= self.beta <= 1 and 0 <= self.beta_decay <= 1,
+                 "dagger.beta and dagger.beta_decay must be in [0, 1]")
+        _require(self.lr > 0, "dagger.lr must be positive")
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """The training run: method, budget, tests and checkpoints."""
 
-    method: str = "mrpm"  # mrpm | mrpm-we | maddpg | de | mappo | ippo
+    method: str = "mrpm"  # mrpm | mrpm-we | maddpg | de | mappo | ippo | dagger
     generations: int = 3_500_000  # the paper's; tuned presets give a laptop budget
     max_env_steps: int = 0  # stop early once this many scene steps were played (0: no cap)
     # stop early once the generations took this many minutes of wall time (0: no cap; the
@@ -364,6 +401,7 @@ class Config:
     maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
     de: DEConfig = field(default_factory=DEConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    dagger: DAggerConfig = field(default_factory=DAggerConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     scripted: ScriptedConfig = field(default_factory=ScriptedConfig)
@@ -382,6 +420,9 @@ class Config:
                  "train.method mappo has no centralised critic with net.encoder entity (each "
                  "defender's entity critic reads its own tokens, which is ippo): use "
                  "--method ippo, or net.encoder=mlp")
+        _require((self.train.method == "dagger") == (self.net.action == "plan"),
+                 "train.method dagger trains plan-level actors and only those: use it with "
+                 "net.action=plan, and net.action=plan with --method dagger")
         return self
 
     def to_dict(self) -> dict[str, Any]:

@@ -22,7 +22,7 @@ PANELS = ((("pop_reward_full", "pg_reward_full"), "(a) team reward $R_T$"),
           (("pop_fitness_max", "pg_fitness"), "(b) best team fitness $F_T$"),
           (("test_success_rate",), "(c) test success rate"))
 METHOD_LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
-                 "mappo": "MAPPO", "ippo": "IPPO"}
+                 "mappo": "MAPPO", "ippo": "IPPO", "dagger": "DAgger (plan)"}
 VARIANTS = names.VARIANTS
 
 

@@ -7,6 +7,6 @@ import ``config.py``, so config must not import them back (it did: the package's
 import circle). tests/test_names.py checks that each table carries exactly these names.
 """
 
-METHODS = ("mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo")  # learners (learners/)
+METHODS = ("mrpm", "mrpm-we", "maddpg", "de", "mappo", "ippo", "dagger")  # learners (learners/)
 VARIANTS = ("full", "u", "ur", "uc")  # reward variants of MRPM-II (rewards.VARIANTS)
 SCRIPTED = ("static", "drift", "greedy", "assign", "lookahead")  # scripted defenders (policies/scripted.SCRIPTED)

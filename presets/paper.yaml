@@ -33,6 +33,7 @@ net:
   layers: 5
   actor_width: 64       # not in the paper (Table 3 is missing)
   critic_width: 64      # not in the paper
+  action: accel         # the paper's actors output accelerations (plan: issue 41, --method dagger)
 maddpg:
   gamma: 0.95
   lr_actor: 0.02

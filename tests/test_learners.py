@@ -28,7 +28,7 @@ class RandomWalk:
         return fresh
 
     def policy(self):
-        return lambda x, frame: self.actors.act(x[None], None if frame is None else frame[None])[0]
+        return lambda x, frame, state, obs: self.actors.act(x[None], None if frame is None else frame[None])[0]
 
     def learn(self, played: Played):
         nudge = 0.01 * torch.randn(self.actors.flat().shape, generator=self.generator)

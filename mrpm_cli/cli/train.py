@@ -29,6 +29,7 @@ class Method(str, Enum):
     de = "de"
     mappo = "mappo"
     ippo = "ippo"
+    dagger = "dagger"
 
 
 class Variant(str, Enum):
@@ -53,7 +54,7 @@ def resumable(run_dir: Path) -> Iterator[None]:
 
 def train(
     case: Case = None,
-    method: Annotated[Optional[Method], typer.Option("--method", help="Learner: mrpm (DE + MADDPG + elite selection), mrpm-we (without elite selection), maddpg, de, mappo (PPO with centralised critics), ippo (PPO with independent critics). Default: the preset's train.method.")] = None,
+    method: Annotated[Optional[Method], typer.Option("--method", help="Learner: mrpm (DE + MADDPG + elite selection), mrpm-we (without elite selection), maddpg, de, mappo (PPO with centralised critics), ippo (PPO with independent critics), dagger (plan-level actors by DAgger on lookahead's labels; with --set net.action=plan). Default: the preset's train.method.")] = None,
     reward: Annotated[Optional[Variant], typer.Option("--reward", help="Reward variant: full (MRPM), u, ur, uc (MRPM-II). Default: the preset's reward.variant.")] = None,
     preset: Preset = None,
     overrides: Set = None,

@@ -83,8 +83,9 @@ def job_folder(sweep_dir: Path, job: Job) -> Path:
 # The config sections a method does not read: a finished job is reused when every other
 # section is as the job's config has it (a scripted defender's evaluation stays valid
 # when only the learners' settings changed, an MRPM run when only PPO's did).
-UNUSED_SECTIONS = {"scripted": ("net", "maddpg", "de", "ppo", "train"),
-                   "mappo": ("maddpg", "de"), "ippo": ("maddpg", "de")}
+UNUSED_SECTIONS = {"scripted": ("net", "maddpg", "de", "ppo", "dagger", "train"),
+                   "mappo": ("maddpg", "de", "dagger"), "ippo": ("maddpg", "de", "dagger"),
+                   "dagger": ("maddpg", "de", "ppo")}
 
 
 def read_grid(method: str, point: tuple[str, ...]) -> tuple[str, ...]:
@@ -98,7 +99,7 @@ def read_grid(method: str, point: tuple[str, ...]) -> tuple[str, ...]:
 def same_settings(method: str, a: Config, b: Config) -> bool:
     """Whether two configs agree on every section ``method`` reads."""
     key = "scripted" if method in SCRIPTED else method
-    unused = UNUSED_SECTIONS.get(key, ("ppo",))
+    unused = UNUSED_SECTIONS.get(key, ("ppo", "dagger"))
     da, db = a.to_dict(), b.to_dict()
     return all(da[k] == db[k] for k in da if k not in unused)
 

@@ -13,7 +13,7 @@ from ..evaluation import wilson_interval
 from .grid import grid_label
 
 LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
-          "mappo": "MAPPO", "ippo": "IPPO"}
+          "mappo": "MAPPO", "ippo": "IPPO", "dagger": "DAgger (plan)"}
 COLUMNS = ("case", "row", "seeds", "sr_mean", "sr_std", "ci_low", "ci_high",
            "damaged_intruders", "surviving_defenders", "env_steps", "grad_updates",
            "train_minutes")

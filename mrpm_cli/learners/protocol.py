@@ -27,8 +27,10 @@ from ..policies.features import ObservationFeatures
 from ..scene.rollout import EpisodeResults
 
 # the learner's actions for a batch: (network inputs (B, n_def, F), ego frame (B, n_def,
-# fd) or None) -> world-frame actions (B, n_def, 5)
-Act = Callable[[Tensor, "Tensor | None"], Tensor]
+# fd) or None, the scene state, the observations (B, n_def, obs_dim)) -> world-frame
+# actions (B, n_def, 5). The state is for a plan-level action's fixed controller and its
+# teacher's labels (``methods/dagger.py``); the actors themselves see only the inputs.
+Act = Callable[[Tensor, "Tensor | None", object, Tensor], Tensor]
 
 
 @dataclass(frozen=True)

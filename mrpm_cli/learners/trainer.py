@@ -23,6 +23,7 @@ from .. import rng
 from ..config import Config
 from ..policies.features import ObservationFeatures
 from ..policies.networks import TeamActors, population_policy
+from ..policies.plan import PlanCommands
 from ..scene import MRPE
 from ..scene.rollout import play
 from .methods import LEARNERS
@@ -58,6 +59,7 @@ class Trainer:
         self.features = ObservationFeatures.from_config(cfg.scene, cfg.net, device)
         if cfg.train.compile:
             self.features.compile_inputs()
+        self.plan = PlanCommands.from_config(cfg, self.features)  # the tests' (net.action plan)
         self.generator = torch.Generator().manual_seed(cfg.train.seed)  # every learner draw
         make_learner = make_learner or LEARNERS[cfg.train.method]
         self.learner = make_learner(cfg, device, self.features, self.generator)
@@ -82,7 +84,7 @@ class Trainer:
         def policy(state, obs: Tensor) -> Tensor:
             step = StepInputs(*self.features.inputs(obs))
             steps.append(step)
-            return act(step.inputs, step.frame)
+            return act(step.inputs, step.frame, state, obs)
 
         results = play(self.env, policy, learner.episode_seeds(fresh), cfg.reward,
                        record=learner.records)
@@ -115,7 +117,7 @@ class Trainer:
         cfg, n = self.cfg, self.cfg.train.test_episodes
         teams = self.learner.candidates()
         actors = TeamActors.from_config(teams.shape[0], cfg.scene, cfg.net, self.device,
-                                        features=self.features)
+                                        features=self.features, plan=self.plan)
         actors.load_flat(teams)
         seeds = rng.train_seeds(cfg.train.seed, _TEST_SEEDS + self.tests * n, n, self.device)
         self.tests += 1

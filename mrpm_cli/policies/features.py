@@ -248,6 +248,24 @@ class ObservationFeatures(nn.Module):
         return torch.cat([out[self._own_idx], ints.reshape(-1, R),
                           out[self._mate_idx.reshape(-1)]])
 
+    def intruder_ranks(self, obs: Tensor) -> Tensor:
+        """Observations (..., obs_dim) -> the place of each intruder (..., n_int) among the
+        intruder inputs: intruder j (the scene's index) is the ``[..., j]``-th intruder the
+        networks see (the identity without ``sort_intruders``)."""
+        lead = obs.shape[:-1]
+        if not (self.sort_intruders and self.n_int > 1):
+            return torch.arange(self.n_int, device=obs.device).expand(*lead, self.n_int)
+        R = math.prod(lead)
+        x = obs.detach().reshape(R, self.obs_dim).T.reshape(2, self.n_agents, BLOCK, R)
+        return self._ranks(_intruder_key(x[1, self.n_def:])).T.reshape(*lead, self.n_int)
+
+    def intruder_running(self, x: Tensor) -> Tensor:
+        """Network inputs (..., out_dim) in the flat layout (not ``tokens``) -> whether the
+        intruder at each input place runs (..., n_int), from its current Run value."""
+        if self.token_layout:
+            raise ValueError("intruder_running reads the flat layout, not the entity tokens")
+        return x[..., self._int_idx[:, BLOCK + 4]] > 0.5
+
     def _ranks(self, key: Tensor) -> Tensor:
         """``_intruder_key`` (n_int, R) -> each intruder's place (n_int, R) when ordered by
         distance, running ones first, ties by slot."""

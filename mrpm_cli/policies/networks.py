@@ -216,15 +216,24 @@ class TeamActors(nn.Module):
     ``compose(idx)`` builds teams whose slot i is the actor of team ``idx[..., i]``.
     A single team for MADDPG (x_PG) is ``TeamActors(1, ...)``; it trains by autograd.
     ``act`` and ``logits`` take network inputs computed already (``features.inputs``).
+
+    With ``plan`` (a ``plan.PlanCommands``, ``net.action: plan``) each actor outputs
+    ``plan.n_classes`` logits over (intruder, mode) instead of 5 action values, and
+    ``scene_actions`` turns them into the scene's actions through ``plan`` (which reads the
+    scene state for its fixed controller); ``act`` and ``forward`` refuse.
     """
 
     def __init__(self, n_teams: int, n_def: int, obs_dim: int, layers: int, width: int,
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
                  generator: torch.Generator | None = None,
                  features: ObservationFeatures | None = None, encoder: str = "mlp",
-                 embed: int = 32, layer_norm: bool = False) -> None:
+                 embed: int = 32, layer_norm: bool = False, plan=None) -> None:
         super().__init__()
         self.n_teams, self.n_def, self.obs_dim = n_teams, n_def, obs_dim
+        self.plan = plan
+        self.out_dim = ACT_DIM if plan is None else plan.n_classes
+        if plan is not None and encoder != "mlp":
+            raise ValueError("plan-level actions need the mlp encoder")
         self.entity = _check_encoder(encoder)
         self.features = _features(features, obs_dim, self.entity)
         M, kw = n_teams * n_def, dict(device=device, dtype=dtype, generator=generator,
@@ -235,18 +244,22 @@ class TeamActors(nn.Module):
                                         ACT_DIM, layers, "sigmoid", **kw)
         else:
             in_dim = obs_dim if self.features is None else self.features.out_dim
-            self.net = StackedMLP(M, in_dim, width, ACT_DIM, layers, "sigmoid", **kw)
+            self.net = StackedMLP(M, in_dim, width, self.out_dim, layers, "sigmoid", **kw)
 
     @classmethod
     def from_config(cls, n_teams: int, scene: SceneConfig, net: NetConfig,
                     device: DeviceLike = None, generator: torch.Generator | None = None,
-                    features: ObservationFeatures | None = None) -> "TeamActors":
-        """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig``."""
+                    features: ObservationFeatures | None = None, plan=None) -> "TeamActors":
+        """From a ``SceneConfig`` (n_def, obs_dim) and a ``NetConfig``; ``plan``: the
+        ``PlanCommands`` that ``net.action: plan`` needs (``PlanCommands.from_config``)."""
+        if (plan is None) != (net.action == "accel"):
+            raise ValueError(f"net.action {net.action} with plan commands {plan!r}")
         if features is None:
             features = ObservationFeatures.from_config(scene, net, device)
         return cls(n_teams, scene.n_def, scene.obs_dim, net.layers, net.actor_width,
                    device=device, generator=generator, features=features,
-                   encoder=net.encoder, embed=net.embed_width, layer_norm=net.layer_norm)
+                   encoder=net.encoder, embed=net.embed_width, layer_norm=net.layer_norm,
+                   plan=plan)
 
     @property
     def agent_dim(self) -> int:
@@ -268,7 +281,8 @@ class TeamActors(nn.Module):
 
     def logits(self, x: Tensor, teams: slice | None = None) -> Tensor:
         """Network inputs (P', B, n_def, F) of the teams ``teams`` (all if None) -> the
-        pre-sigmoid outputs (P', B, n_def, 5), in each actor's own frame."""
+        pre-sigmoid outputs (P', B, n_def, 5), in each actor's own frame (plan-level
+        actors: (P', B, n_def, n_classes))."""
         P, B, n = x.shape[:3]
         sel = None if teams is None else slice(teams.start * n, teams.stop * n)
         if self.entity:
@@ -278,7 +292,18 @@ class TeamActors(nn.Module):
                            sel, logits=True)
         else:
             out = self.net(x.transpose(1, 2).reshape(P * n, B, x.shape[-1]), sel, logits=True)
-        return out.reshape(P, n, B, ACT_DIM).transpose(1, 2)
+        return out.reshape(P, n, B, self.out_dim).transpose(1, 2)
+
+    def scene_actions(self, state, obs: Tensor, teams: slice | None = None) -> Tensor:
+        """Observations (P', B, n_def, obs_dim) of the teams ``teams`` (all if None) and the
+        scene state of their P' * B episodes (team-major) -> actions (P', B, n_def, 5):
+        ``act``'s, or with plan-level actors ``plan``'s for the actors' logits."""
+        if self.plan is None:
+            return self(obs) if teams is None else self.act(*self.inputs(obs), teams)
+        x, _ = self.inputs(obs)
+        logits = self.logits(x, teams)
+        flat = lambda t: t.reshape(-1, *t.shape[2:])  # noqa: E731
+        return self.plan(state, flat(obs), flat(x), flat(logits)).reshape(*obs.shape[:3], ACT_DIM)
 
     def to_world(self, actions: Tensor, frame: Tensor | None) -> Tensor:
         """Actions in the actors' own frame -> the scene's world-frame actions."""
@@ -286,6 +311,8 @@ class TeamActors(nn.Module):
 
     def act(self, x: Tensor, frame: Tensor | None, teams: slice | None = None) -> Tensor:
         """Network inputs (P', B, n_def, F) and frames -> world-frame actions (P', B, n_def, 5)."""
+        if self.plan is not None:
+            raise ValueError("plan-level actors act through scene_actions (they need the state)")
         return self.to_world(torch.sigmoid(self.logits(x, teams)), frame)
 
     def forward(self, obs: Tensor) -> Tensor:
@@ -466,12 +493,15 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 def team_policy(actors: TeamActors, team_index: int) -> Callable[[object, Tensor], Tensor]:
     """Team ``team_index`` of ``actors`` as a scene policy: ``policy(state, obs)`` with obs
-    (B, n_def, obs_dim) -> actions (B, n_def, 5), deterministic, no gradients. The state
-    argument is ignored (actors see only their observations). Reads the live weights, so
+    (B, n_def, obs_dim) -> actions (B, n_def, 5), deterministic, no gradients. The actors see
+    only their observations; the state is read only by a plan-level action's fixed
+    controller (``plan.py``). Reads the live weights, so
     it follows later updates of ``actors``."""
 
     def policy(state: object, obs: Tensor) -> Tensor:
         with torch.no_grad():
+            if actors.plan is not None:
+                return actors.scene_actions(state, obs[None], slice(team_index, team_index + 1))[0]
             return actors.forward_team(obs, team_index)
 
     return policy
@@ -487,7 +517,7 @@ def population_policy(actors: TeamActors) -> Callable[[object, Tensor], Tensor]:
         if PB % actors.n_teams:
             raise ValueError(f"{PB} episodes do not split into {actors.n_teams} teams")
         with torch.no_grad():
-            a = actors(obs.reshape(actors.n_teams, PB // actors.n_teams, n, d))
+            a = actors.scene_actions(state, obs.reshape(actors.n_teams, PB // actors.n_teams, n, d))
         return a.reshape(PB, n, ACT_DIM)
 
     return policy

@@ -24,7 +24,9 @@ from ..config import (Config, ConfigError, apply_override, from_dict, parse_case
 from ..errors import echo
 from ..paths import check_path, save_torch
 from ..learners.trainer import Trainer
+from ..policies.features import ObservationFeatures
 from ..policies.networks import TeamActors, team_policy
+from ..policies.plan import PlanCommands
 from ..progress import bars_enabled, progress_bar, stderr
 from ..stopping import Stopped, deferred_stop
 from .checkpoint import (CheckpointError, checkpoint_generation, list_checkpoints,
@@ -259,7 +261,9 @@ def best_team_actors(run_dir: Path, device: torch.device, overrides=(),
     if cfg.scene.n_def != n_trained:
         per_slot = team.reshape(n_trained, -1)
         team = per_slot[[k % n_trained for k in range(cfg.scene.n_def)]].reshape(-1)
-    actors = TeamActors.from_config(1, cfg.scene, cfg.net, device)
+    features = ObservationFeatures.from_config(cfg.scene, cfg.net, device)
+    actors = TeamActors.from_config(1, cfg.scene, cfg.net, device, features=features,
+                                    plan=PlanCommands.from_config(cfg, features))
     try:
         actors.load_flat(team.reshape(1, -1).to(device))
     except (ValueError, RuntimeError):

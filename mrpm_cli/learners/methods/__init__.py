@@ -3,12 +3,13 @@ A new method is a new file here, its entry in ``LEARNERS`` and its name in ``nam
 
 from __future__ import annotations
 
+from .dagger import DAggerLearner
 from .de import DELearner
 from .maddpg import MADDPGLearner
 from .mrpm import MRPMLearner
 from .ppo import PPOLearner
 
 LEARNERS = {"mrpm": MRPMLearner, "mrpm-we": MRPMLearner, "maddpg": MADDPGLearner,
-            "de": DELearner, "mappo": PPOLearner, "ippo": PPOLearner}
+            "de": DELearner, "mappo": PPOLearner, "ippo": PPOLearner, "dagger": DAggerLearner}
 
-__all__ = ["DELearner", "LEARNERS", "MADDPGLearner", "MRPMLearner", "PPOLearner"]
+__all__ = ["DAggerLearner", "DELearner", "LEARNERS", "MADDPGLearner", "MRPMLearner", "PPOLearner"]

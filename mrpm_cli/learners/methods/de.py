@@ -59,7 +59,7 @@ class DELearner:
     def policy(self) -> Act:
         return self.act
 
-    def act(self, x: Tensor, frame: Tensor | None) -> Tensor:
+    def act(self, x: Tensor, frame: Tensor | None, state, obs) -> Tensor:
         """Every parent's and trial's actions, noise-free, on its own episodes' inputs
         (team-major rows: the episodes of team p are rows [p B', (p+1) B'))."""
         teams = self.actors.n_teams

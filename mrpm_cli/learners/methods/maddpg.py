@@ -55,7 +55,7 @@ class MADDPGLearner:
 
     def policy(self) -> Act:
         noise = self.pg.noise_scales(self.fresh_episodes, self.generator)
-        return lambda x, frame: self.pg.explore(x, frame, self.generator, noise)
+        return lambda x, frame, state, obs: self.pg.explore(x, frame, self.generator, noise)
 
     def learn(self, played: Played) -> tuple[dict[str, float | Tensor], int]:
         self.remember(played)

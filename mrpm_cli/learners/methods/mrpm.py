@@ -55,10 +55,11 @@ class MRPMLearner:
         cut = self.population.n_episodes
         population, pg = self.population.policy(), self.pg.policy()
 
-        def act(x: Tensor, frame: Tensor | None) -> Tensor:
+        def act(x: Tensor, frame: Tensor | None, state, obs) -> Tensor:
             part = lambda rows: None if frame is None else frame[rows]  # noqa: E731
-            return torch.cat([population(x[:cut], part(slice(None, cut))),
-                              pg(x[cut:], part(slice(cut, None)))])
+            # the accel actors read neither the state nor the observations
+            return torch.cat([population(x[:cut], part(slice(None, cut)), None, obs[:cut]),
+                              pg(x[cut:], part(slice(cut, None)), None, obs[cut:])])
 
         return act
 

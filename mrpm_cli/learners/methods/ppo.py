@@ -52,7 +52,7 @@ class PPOLearner:
         sigmoid, and the turn into the world frame."""
         self._samples = []
 
-        def act(x: Tensor, frame: Tensor | None) -> Tensor:
+        def act(x: Tensor, frame: Tensor | None, state, obs) -> Tensor:
             u = self.ppo.actor.sample(x, self.generator)
             self._samples.append(u)
             return self.features.commands.to_world(torch.sigmoid(u), frame)
