@@ -158,6 +158,10 @@ def export_team(run_dir: Path, fmt: str, out: Path, case: str | None = None,
     out = check_target(out, fmt)
     device = torch.device("cpu")
     cfg, actors = best_team_actors(run_dir, device, case=case)
+    if actors.plan is not None:
+        raise ConfigError(f"{echo(run_dir)} is a plan-level team (net.action plan): its "
+                          f"actions need assign's controller and the scene state, which an "
+                          f"export of the actors does not hold")
     module = ExportedTeam(actors).eval()
     for p in module.parameters():
         p.requires_grad_(False)

@@ -160,7 +160,7 @@ def test_lookahead_labels_the_students_states():
     assert 0 <= row["teacher_wins"] <= 1 and row["labels"] > 0
 
 
-def test_evaluating_a_plan_team_never_lets_assign_or_lookahead_plan(tmp_path, monkeypatch):
+def test_evaluating_a_plan_team_never_lets_assign_or_lookahead_plan(tmp_path, monkeypatch, capsys):
     run = tmp_path / "run"
     args = ["train", "--preset", "smoke", "-g", "2", "-q", "--threads", "1", "--out", str(run)]
     for s in PLAN + ["dagger.teacher=assign", "train.checkpoint_every=2"]:
@@ -176,3 +176,9 @@ def test_evaluating_a_plan_team_never_lets_assign_or_lookahead_plan(tmp_path, mo
     out = tmp_path / "eval"
     assert main(["evaluate", str(run), "-n", "64", "-q", "--out", str(out)]) == 0
     assert (out / "eval.h5").is_file()
+    # an export holds the actors alone, not the controller: refused in one line
+    target = tmp_path / "team.pt"
+    capsys.readouterr()
+    assert main(["export", str(run), "--format", "torchscript", "--out", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert "plan-level" in err and err.count("\n") == 1 and not target.exists()

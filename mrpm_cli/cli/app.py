@@ -29,7 +29,7 @@ def build_app():
         rich_markup_mode=None,
         help="Multi-agent region protection: the MRPE scene, scripted defenders, and the MRPM "
              "learners of the paper (DE + MADDPG with elite selection).")
-    app.command("train", short_help="Train defenders (mrpm, mrpm-we, maddpg, de, mappo, ippo) into a resumable run folder.")(train)
+    app.command("train", short_help="Train defenders (mrpm, mrpm-we, maddpg, de, mappo, ippo, dagger) into a resumable run folder.")(train)
     app.command("evaluate", short_help="Success rate and outcomes of a trained run or scripted defenders over N held-out episodes.")(evaluate)
     app.command("compare", short_help="MRPM-I sweep: methods x seeds x cases, then Table 4 and learning curves.")(compare)
     app.command("ablate", short_help="MRPM-II sweep: reward variants x seeds, then the table and learning curves.")(ablate)
