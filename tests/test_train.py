@@ -214,3 +214,27 @@ def test_entity_run_resumes_as_one_go_and_plays_other_cases(tmp_path, capsys, mo
     assert train(["--generations", "1", "--out", str(mlp)], capsys)[0] == 0
     assert main(["evaluate", str(mlp), "--case", "3v5", "--episodes", "8", "-q"]) == 2
     assert "only an entity encoder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("method", ["mrpm", "maddpg"])
+def test_a_run_with_metrics_under_the_old_column_names_resumes(method, tmp_path, capsys):
+    """A run folder whose metrics.h5 predates the learners' own column names (one DE-shaped
+    row for every method, runs/metrics.py) resumes, and its file then holds today's names
+    with the values a run played in one go has."""
+    from mrpm_cli.runs.h5 import write_atomic_table
+    from mrpm_cli.runs.metrics import RENAMED
+
+    one, old = tmp_path / "one", tmp_path / "old"
+    assert train(["--method", method, "--generations", "3", "--out", str(one)], capsys)[0] == 0
+    assert train(["--method", method, "--generations", "2", "--out", str(old)], capsys)[0] == 0
+    cols, attrs = read_table(old / "metrics.h5")
+    back = {new: prior for prior, new in RENAMED[method].items() if new is not None}
+    written = {back.get(k, k): v for k, v in cols.items()}
+    for prior, new in RENAMED[method].items():  # the copies and NaN columns of those runs
+        if new is None:
+            written[prior] = cols.get("pg_fitness", np.full(2, np.nan))
+    assert set(written) != set(cols)
+    write_atomic_table(old / "metrics.h5", written, attrs, "the metrics")
+    code, _, err = train_resume(old, 3, capsys)
+    assert code == 0, err
+    assert_same(metrics(one), metrics(old))

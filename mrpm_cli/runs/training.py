@@ -32,7 +32,8 @@ from ..stopping import Stopped, deferred_stop
 from .checkpoint import (CheckpointError, checkpoint_generation, list_checkpoints,
                          load_checkpoint, save_checkpoint)
 from .folder import claim_folder, folder_kind, shown_path, write_records, write_text_atomic
-from .h5 import read_table, write_atomic_table
+from .h5 import write_atomic_table
+from .metrics import read_metrics
 from .lock import holds_run_folder
 from .loggers import make_logger
 
@@ -102,7 +103,7 @@ class MetricsLog:
                                       f"generation {generations}")
             return
         try:
-            cols, _ = read_table(self.path)
+            cols, _ = read_metrics(self.path)  # a run from before the renames: today's names
         except OSError:
             raise CheckpointError(f"{self.path} is corrupt or unreadable") from None
         keep = cols["generation"] < generations if "generation" in cols else slice(0, 0)
