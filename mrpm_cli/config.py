@@ -323,6 +323,34 @@ class DAggerConfig:
 
 
 @dataclass(frozen=True)
+class StageConfig:
+    """One stage of ``train.curriculum`` (``learners/curriculum.py``): the run's scene and
+    rewards at this case's team sizes, until the move-on rule holds."""
+
+    case: str  # NvM, e.g. 1v2
+    success_rate: float = 0.0  # move on at the first test with at least this SR (0: none)
+    max_env_steps: int = 0  # move on once the stage has played this many env steps (0: no cap)
+
+    def validate(self, where: str, last: bool) -> None:
+        try:
+            n_def, n_int = parse_case(self.case)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}.case: {exc}") from None
+        _require(n_def <= MAX_TEAM and n_int <= MAX_TEAM,
+                 f"{where}.case {echo(self.case)}: team sizes must be at most {MAX_TEAM}")
+        _require(0 <= self.success_rate <= 1, f"{where}.success_rate must be in [0, 1]")
+        _require(0 <= self.max_env_steps <= INT_LIMIT,
+                 f"{where}.max_env_steps must be in 0..2^62")
+        rule = self.success_rate > 0 or self.max_env_steps > 0
+        if last:
+            _require(not rule, f"{where} is the last stage, which trains to the end of the "
+                     f"run (train.generations, max_env_steps, max_minutes): it takes no "
+                     f"success_rate or max_env_steps")
+        else:
+            _require(rule, f"{where} needs a success_rate or a max_env_steps to move on by")
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """The training run: method, budget, tests and checkpoints."""
 
@@ -346,6 +374,9 @@ class TrainConfig:
     checkpoint_every: int = 50  # generations between checkpoints
     keep_checkpoints: int = 2  # newest checkpoints kept
     seed: int = 0
+    # stages over team sizes (``learners/curriculum.py``; needs net.encoder entity): a list of
+    # {case, success_rate, max_env_steps}, the last one the run's own case; empty: none
+    curriculum: tuple[StageConfig, ...] = ()
 
     def validate(self) -> None:
         _require(self.method in METHODS,
@@ -359,6 +390,8 @@ class TrainConfig:
         _require(self.generations >= 1, "train.generations must be at least 1")
         _require(self.episodes_per_team >= 1, "train.episodes_per_team must be at least 1")
         _require(0 <= self.seed < MAX_SEED, "train.seed must be in [0, 2^30)")
+        for i, stage in enumerate(self.curriculum):
+            stage.validate(f"train.curriculum[{i}]", last=i == len(self.curriculum) - 1)
 
 
 @dataclass(frozen=True)
@@ -420,6 +453,14 @@ class Config:
                  "train.method mappo has no centralised critic with net.encoder entity (each "
                  "defender's entity critic reads its own tokens, which is ippo): use "
                  "--method ippo, or net.encoder=mlp")
+        if self.train.curriculum:
+            _require(self.net.encoder == "entity",
+                     "train.curriculum needs net.encoder entity (the MLP's input size "
+                     "depends on the team sizes)")
+            last = parse_case(self.train.curriculum[-1].case)
+            _require(last == (self.scene.n_def, self.scene.n_int),
+                     f"the last stage of train.curriculum must be the run's case "
+                     f"{self.scene.case}, not {echo(self.train.curriculum[-1].case)}")
         _require((self.train.method == "dagger") == (self.net.action == "plan"),
                  "train.method dagger trains plan-level actors and only those: use it with "
                  "net.action=plan, and net.action=plan with --method dagger")
@@ -477,6 +518,11 @@ def _coerce(value: Any, typ: Any, where: str) -> Any:
     """Check ``value`` against the annotation ``typ``; ints are accepted for floats, and
     numbers written as strings ('1e-1') for both."""
     origin = typing.get_origin(typ)
+    if origin is tuple and typing.get_args(typ)[1:] == (Ellipsis,):  # a list of sections
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be a list, got {echo(repr(value))}")
+        item = typing.get_args(typ)[0]
+        return tuple(_build_section(item, v, f"{where}[{i}]") for i, v in enumerate(value))
     if origin is tuple:
         args = typing.get_args(typ)
         if not isinstance(value, (list, tuple)) or len(value) != len(args):
@@ -523,6 +569,10 @@ def _build_section(cls: type, data: Any, name: str) -> Any:
     unknown = sorted(map(str, set(data) - set(types)))
     if unknown:
         raise ConfigError(f"unknown key '{name}.{echo(unknown[0])}' (known: {', '.join(types)})")
+    missing = [f.name for f in fields(cls) if f.name not in data
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise ConfigError(f"{name} needs the key '{missing[0]}'")
     return cls(**{k: _coerce(v, types[k], f"{name}.{k}") for k, v in data.items()})
 
 

@@ -31,6 +31,7 @@ from ..config import MADDPGConfig, NetConfig, SceneConfig
 from ..policies.features import ObservationFeatures
 from ..policies.networks import Critics, TeamActors, make_target, soft_update
 from .buffer import Batch, ReplayBuffer
+from .curriculum import resized_adam, slot_index, take_slots
 
 
 class MADDPG:
@@ -60,6 +61,23 @@ class MADDPG:
         self.steps = 0  # gradient steps so far (for policy_delay)
         self.buffer = ReplayBuffer(cfg.buffer_size, scene.n_def, self.features.out_dim,
                                    self.features.frame_dim, device=device)
+
+    def resized(self, scene: SceneConfig, net: NetConfig,
+                features: ObservationFeatures) -> "MADDPG":
+        """This MADDPG for another case's team sizes (entity encoder, ``curriculum.py``):
+        x_PG's slot k, with its target and Adam moments, takes slot k mod n_def; the
+        critics, their targets and optimiser carry over as they are (one shared network);
+        the replay buffer starts empty."""
+        new = MADDPG(scene, net, self.cfg, self.buffer.device, torch.Generator(), features)
+        idx = slot_index(self.actor.n_def, scene.n_def)
+        slots = lambda t: take_slots(t, idx)  # noqa: E731
+        state = self.state_dict()
+        for key in ("actor", "actor_target"):
+            state[key] = {k: slots(v) for k, v in state[key].items()}
+        state["actor_opt"] = resized_adam(state["actor_opt"], [slots] * len(state["actor"]))
+        state["buffer"] = new.buffer.state_dict()
+        new.load_state_dict(state)
+        return new
 
     # ------------------------------------------------------------------ acting
     def explore(self, x: Tensor, frame: Tensor | None, generator: torch.Generator,

@@ -31,6 +31,7 @@ from torch import Tensor, nn
 from ..config import NetConfig, PPOConfig, SceneConfig
 from ..policies.features import ObservationFeatures
 from ..policies.networks import ACT_DIM, StackedEntityNet, StackedMLP, TeamActors
+from .curriculum import resized_adam, slot_index, take_slots
 
 LOG_2PI_E = math.log(2 * math.pi * math.e)
 
@@ -64,6 +65,22 @@ class _SlotNet(nn.Module):
     def head(self) -> StackedMLP:
         """The MLP whose first layer reads the own inputs (and the slot index)."""
         return self.net.head if self.entity else self.net
+
+    @property
+    def slot_rows(self) -> int:
+        """Where a shared network's one-hot slot index begins in its first layer's rows."""
+        return self.features.own_dim if self.entity else self.head.weight(0).shape[1] - self.n_def
+
+    def slot_maps(self, n_new: int) -> dict:
+        """Parameter name -> how it becomes the parameter for n_new slots (curriculum.py):
+        separate models, slot k's takes model k mod n_def; a shared one keeps its weights
+        and slot k's one-hot row becomes that of slot k mod n_def."""
+        idx = slot_index(self.n_def, n_new)
+        if not self.shared:
+            return {name: lambda t: take_slots(t, idx) for name, _ in self.named_parameters()}
+        first = "net.head.w0" if self.entity else "net.w0"
+        at, n = self.slot_rows, self.n_def
+        return {first: lambda t: take_slots(t, idx, axis=1, offset=at, size=n)}
 
     def forward(self, x: Tensor) -> Tensor:
         B, n = x.shape[:2]
@@ -131,7 +148,7 @@ class PPOActor(nn.Module):
         first = self.mean.head.weight(0)  # the slot rows of a shared actor fold into the bias
         folded_w = folded_b = None
         if self.mean.shared:
-            at = self.features.own_dim if self.mean.entity else first.shape[1] - n
+            at = self.mean.slot_rows
             keep = [r for r in range(first.shape[1]) if not at <= r < at + n]
             folded_w = first[0, keep]
             folded_b = self.mean.head.bias(0)[0] + first[0, at:at + n]  # (n, width)
@@ -216,6 +233,29 @@ class PPO:
         self.norm = RunningNorm(device)
         self.params = list(self.actor.parameters()) + list(self.critic.parameters())
         self.opt = torch.optim.Adam(self.params, lr=cfg.lr, eps=1e-5)
+
+    def resized(self, scene: SceneConfig, net: NetConfig,
+                features: ObservationFeatures) -> "PPO":
+        """This PPO for another case's team sizes (entity encoder, ``curriculum.py``):
+        actor, critics and their Adam moments slot by slot (``_SlotNet.slot_maps``), the
+        log std likewise when each defender has its own, the value statistics as they are."""
+        n_new = scene.n_def
+        new = PPO(scene, net, self.cfg, self.critic.central, features,
+                  self.norm.mean.device, torch.Generator())
+        maps = {f"actor.mean.{k}": f for k, f in self.actor.mean.slot_maps(n_new).items()}
+        maps |= {f"critic.value.{k}": f for k, f in self.critic.value.slot_maps(n_new).items()}
+        if not self.actor.mean.shared:
+            idx = slot_index(self.actor.scene.n_def, n_new)
+            maps["actor.log_std"] = lambda t: take_slots(t, idx)
+        state = self.state_dict()
+        for part in ("actor", "critic"):
+            state[part] = {k: maps[f"{part}.{k}"](v) if f"{part}.{k}" in maps else v
+                           for k, v in state[part].items()}
+        names = [f"actor.{k}" for k, _ in self.actor.named_parameters()] + [
+            f"critic.{k}" for k, _ in self.critic.named_parameters()]
+        state["opt"] = resized_adam(state["opt"], [maps.get(k) for k in names])
+        new.load_state_dict(state)
+        return new
 
     def values(self, x: Tensor) -> Tensor:
         """V (…, n_def) in return units on inputs (…, n_def, F), no gradients."""

@@ -89,6 +89,11 @@ class Learner(Protocol):
     def candidates(self) -> Tensor:
         """Teams (C, D) that the next test may make x*."""
 
+    def next_stage(self, cfg: Config, features: ObservationFeatures) -> None:
+        """Carry the learner over to the next ``train.curriculum`` stage, whose case's
+        config and network inputs these are (``curriculum.py``; learners on the entity
+        encoder only: dagger's plan-level actors need the MLP encoder, so never get here)."""
+
     def state_dict(self) -> dict: ...
 
     def load_state_dict(self, state: dict) -> None: ...

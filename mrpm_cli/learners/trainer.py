@@ -8,6 +8,8 @@ them; every ``train.test_every``-th generation a test of the learner's candidate
 best may become x*. The loop keeps the counters: environment steps count every scene step
 of training episodes (tests excluded), for every method alike; gradient updates are the
 learner's. ``state_dict()`` / ``load_state_dict()`` make a run resumable bit for bit.
+With ``train.curriculum`` the loop plays the stages in turn (``curriculum.py``): the
+scene, the network inputs and the learner are those of the current stage's case.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from ..policies.networks import TeamActors, population_policy
 from ..policies.plan import PlanCommands
 from ..scene import MRPE
 from ..scene.rollout import play
+from .curriculum import moves_on, stage_config
 from .methods import LEARNERS
 from .protocol import Learner, Played, StepInputs
 
@@ -34,6 +37,7 @@ _TEST_SEEDS = 1 << 31  # test episodes use episode indices from here, after trai
 # the columns of every learner's metrics.h5, besides its own (``Learner.columns``)
 CORE_COLUMNS = {
     "generation": "the generation (0-based)",
+    "stage": "the train.curriculum stage the generation played (0-based; 0 without one)",
     "env_steps": "environment steps so far: every scene step of every training episode "
                  "(tests excluded)",
     "grad_updates": "gradient steps so far",
@@ -55,14 +59,11 @@ class Trainer:
     def __init__(self, cfg: Config, device: torch.device,
                  make_learner: Callable[..., Learner] | None = None):
         self.cfg, self.device = cfg, device
-        self.env = MRPE(cfg.scene, device)
-        self.features = ObservationFeatures.from_config(cfg.scene, cfg.net, device)
-        if cfg.train.compile:
-            self.features.compile_inputs()
-        self.plan = PlanCommands.from_config(cfg, self.features)  # the tests' (net.action plan)
+        self.stage, self.stage_start = 0, 0  # the curriculum stage, env steps before it
+        self._play_stage()
         self.generator = torch.Generator().manual_seed(cfg.train.seed)  # every learner draw
-        make_learner = make_learner or LEARNERS[cfg.train.method]
-        self.learner = make_learner(cfg, device, self.features, self.generator)
+        self.make_learner = make_learner or LEARNERS[cfg.train.method]
+        self.learner = self.make_learner(self.stage_cfg, device, self.features, self.generator)
         self.generation = 0
         self.env_steps = 0
         self.grad_updates = 0
@@ -71,6 +72,23 @@ class Trainer:
         self.best: Tensor | None = None  # x*: the team with the best test fitness so far
         self.best_test_fitness = -math.inf
         self.best_test_success = math.nan
+
+    def _play_stage(self) -> None:
+        """The scene, network inputs and plan commands of the current stage's case."""
+        self.stage_cfg = cfg = stage_config(self.cfg, self.stage)
+        self.env = MRPE(cfg.scene, self.device)
+        self.features = ObservationFeatures.from_config(cfg.scene, cfg.net, self.device)
+        if cfg.train.compile:
+            self.features.compile_inputs()
+        self.plan = PlanCommands.from_config(cfg, self.features)  # the tests' (net.action plan)
+
+    def _next_stage(self) -> None:
+        """On to the next curriculum stage: its scene, the learner carried over, x* anew."""
+        self.stage += 1
+        self.stage_start = self.env_steps
+        self._play_stage()
+        self.learner.next_stage(self.stage_cfg, self.features)
+        self.best, self.best_test_fitness, self.best_test_success = None, -math.inf, math.nan
 
     # ------------------------------------------------------------------ one generation
     def step(self) -> dict[str, float | Tensor]:
@@ -86,7 +104,7 @@ class Trainer:
             steps.append(step)
             return act(step.inputs, step.frame, state, obs)
 
-        results = play(self.env, policy, learner.episode_seeds(fresh), cfg.reward,
+        results = play(self.env, policy, learner.episode_seeds(fresh), self.stage_cfg.reward,
                        record=learner.records)
         self.env_steps += int(results.final_state.end_step.sum())
         row, updates = learner.learn(Played(self.generation, results, steps, self.env_steps))
@@ -105,8 +123,12 @@ class Trainer:
                    best_test_fitness=self.best_test_fitness,
                    best_test_success_rate=self.best_test_success)
         self.wall_time += time.perf_counter() - started
-        row.update(generation=generation, env_steps=self.env_steps,
+        row.update(generation=generation, stage=self.stage, env_steps=self.env_steps,
                    grad_updates=self.grad_updates, wall_time=self.wall_time)
+        stages = self.cfg.train.curriculum
+        if stages and moves_on(stages[self.stage], self.stage == len(stages) - 1,
+                               self.env_steps - self.stage_start, row["test_success_rate"]):
+            self._next_stage()
         return row
 
     # ------------------------------------------------------------------ tests and x*
@@ -114,7 +136,7 @@ class Trainer:
         """Noise-free test episodes of every candidate on shared fresh seeds; the best by
         mean F_T may become x*. Returns that candidate's (SR, mean F_T, mean damaged
         intruders)."""
-        cfg, n = self.cfg, self.cfg.train.test_episodes
+        cfg, n = self.stage_cfg, self.cfg.train.test_episodes
         teams = self.learner.candidates()
         actors = TeamActors.from_config(teams.shape[0], cfg.scene, cfg.net, self.device,
                                         features=self.features, plan=self.plan)
@@ -138,7 +160,7 @@ class Trainer:
 
     # ------------------------------------------------------------------ checkpoints
     _COUNTERS = ("generation", "env_steps", "grad_updates", "wall_time", "tests", "best",
-                 "best_test_fitness", "best_test_success")
+                 "best_test_fitness", "best_test_success", "stage", "stage_start")
 
     def state_dict(self) -> dict:
         """The counters, x*, the random generator's state and the learner's state."""
@@ -146,6 +168,12 @@ class Trainer:
                 | {"rng": self.generator.get_state()} | self.learner.state_dict())
 
     def load_state_dict(self, state: dict) -> None:
+        state = {"stage": 0, "stage_start": 0} | state  # (checkpoints from before curricula)
+        if state["stage"] != self.stage:  # that stage's learner, its state loaded below
+            self.stage = state["stage"]
+            self._play_stage()
+            self.learner = self.make_learner(self.stage_cfg, self.device, self.features,
+                                             self.generator)
         for key in self._COUNTERS:
             setattr(self, key, state[key])
         self.generator.set_state(state["rng"])

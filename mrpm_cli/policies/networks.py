@@ -44,7 +44,8 @@ from .features import ObservationFeatures
 from .frames import clipped_command, rotate
 
 __all__ = ["ACT_DIM", "Critics", "StackedEntityNet", "StackedMLP", "TeamActors", "compose_flat",
-           "make_target", "own_action_inputs", "population_policy", "soft_update", "team_policy"]
+           "make_target", "own_action_inputs", "population_policy", "resize_teams",
+           "soft_update", "team_policy"]
 
 ACT_DIM = 5  # (up, down, left, right, stop), SPEC §1
 
@@ -378,6 +379,13 @@ def compose_flat(pop: Tensor, n_def: int, team_per_slot: Tensor) -> Tensor:
         raise ValueError(f"team_per_slot must end in n_def={n_def}, got {tuple(idx.shape)}")
     slots = torch.arange(n_def, device=pop.device).expand_as(idx)
     return per_agent[idx, slots].reshape(*idx.shape[:-1], D)
+
+
+def resize_teams(teams: Tensor, n_old: int, n_new: int) -> Tensor:
+    """Flat teams (..., n_old * agent_dim) as teams of n_new defenders: slot k takes the
+    actor of slot k mod n_old (entity encoder: an actor fits every case)."""
+    per_slot = teams.reshape(*teams.shape[:-1], n_old, -1)
+    return per_slot[..., [k % n_old for k in range(n_new)], :].reshape(*teams.shape[:-1], -1)
 
 
 class Critics(nn.Module):

@@ -5,7 +5,8 @@ Those runs wrote one DE-shaped row for every method: MADDPG, MAPPO and IPPO copi
 (the policy's) episode values into the population's columns, MAPPO and IPPO wrote a mean
 as ``fitness_max``, and the columns a method has no value for held NaN. Read through
 ``read_metrics``, such a file has the columns its method writes today, each with its old
-values; the copies and the NaN columns are dropped.
+values; the copies and the NaN columns are dropped. Runs from before ``train.curriculum``
+read with a ``stage`` column of zeros.
 """
 
 from __future__ import annotations
@@ -43,5 +44,7 @@ def read_metrics(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any
     cols, attrs = read_table(path)
     attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
     renames = renamed_columns(cols, str(attrs.get("method")))
-    return {renames.get(k, k): v for k, v in cols.items()
-            if renames.get(k, k) is not None}, attrs
+    cols = {renames.get(k, k): v for k, v in cols.items() if renames.get(k, k) is not None}
+    if "generation" in cols and "stage" not in cols:  # a run from before train.curriculum
+        cols["stage"] = np.zeros_like(cols["generation"])
+    return cols, attrs

@@ -25,7 +25,7 @@ from ..errors import echo
 from ..paths import check_path, save_torch
 from ..learners.trainer import Trainer
 from ..policies.features import ObservationFeatures
-from ..policies.networks import TeamActors, team_policy
+from ..policies.networks import TeamActors, resize_teams, team_policy
 from ..policies.plan import PlanCommands
 from ..progress import bars_enabled, progress_bar, stderr
 from ..stopping import Stopped, deferred_stop
@@ -129,6 +129,7 @@ class MetricsLog:
 
 def _write_best(run_dir: Path, trainer: Trainer) -> None:
     save_torch(run_dir / BEST, {"team": trainer.best_team().cpu(),
+                                "n_def": trainer.stage_cfg.scene.n_def,  # the stage's
                                 "generation": trainer.generation,
                                 "test_fitness": trainer.best_test_fitness,
                                 "test_success_rate": trainer.best_test_success}, "the best team")
@@ -207,9 +208,14 @@ def _train(cfg: Config, run_dir: Path, device: torch.device, resume: bool, quiet
     with progress_bar(label, t.generations, quiet) as bar, deferred_stop() as stop:
         bar.advance(trainer.generation)
         while not done() and not stop.requested and not any(v.stop for v in views):
+            stage = trainer.stage
             row = trainer.step()
             log.append(row)
             g = trainer.generation
+            if trainer.stage != stage and not quiet:
+                stderr.print(f"generation {g}: curriculum stage {trainer.stage} "
+                             f"({trainer.stage_cfg.scene.case}) after {trainer.env_steps} env "
+                             f"steps ({trainer.wall_time:.0f} s)", highlight=False)
             bar.advance(1, "" if math.isnan(trainer.best_test_success) else
                         f"x* test F_T {trainer.best_test_fitness:.0f}  "
                         f"SR {trainer.best_test_success:.0%}")
@@ -227,7 +233,7 @@ def _train(cfg: Config, run_dir: Path, device: torch.device, resume: bool, quiet
         raise Stopped(f"stopped (SIGTERM) after generation {trainer.generation}, checkpointed: "
                       f"continue with --resume {echo(shown_path(run_dir))}")
     return {"run": shown_path(run_dir), "method": cfg.train.method, "variant": cfg.reward.variant,
-            "case": cfg.scene.case, "generations": trainer.generation,
+            "case": cfg.scene.case, "stage": trainer.stage, "generations": trainer.generation,
             "env_steps": trainer.env_steps, "grad_updates": trainer.grad_updates,
             "wall_time": round(trainer.wall_time, 3),
             "best_test_success_rate": trainer.best_test_success,
@@ -259,9 +265,7 @@ def best_team_actors(run_dir: Path, device: torch.device, overrides=(),
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
     cfg = cfg.validate()
-    if cfg.scene.n_def != n_trained:
-        per_slot = team.reshape(n_trained, -1)
-        team = per_slot[[k % n_trained for k in range(cfg.scene.n_def)]].reshape(-1)
+    team = resize_teams(team, n_trained, cfg.scene.n_def)
     features = ObservationFeatures.from_config(cfg.scene, cfg.net, device)
     actors = TeamActors.from_config(1, cfg.scene, cfg.net, device, features=features,
                                     plan=PlanCommands.from_config(cfg, features))
@@ -280,7 +284,9 @@ def load_best_team(run_dir: Path, device: torch.device) -> tuple[Config, torch.T
         raise ConfigError(f"{run_dir} has no {BEST} yet (it is written at each checkpoint)")
     try:
         state = torch.load(path, map_location=device, weights_only=False)
-        team = state["team"]
+        team, n_def = state["team"], int(state.get("n_def", cfg.scene.n_def))
+        # a curriculum's x* of an earlier stage, as a team of the run's case
+        team = resize_teams(team, n_def, cfg.scene.n_def)
     except Exception as exc:  # any unreadable file is the user's to fix, not a traceback
         raise CheckpointError(f"{path} is corrupt or unreadable ({type(exc).__name__})") from None
     return cfg, team

@@ -16,7 +16,7 @@ from torch import Tensor
 
 from ...config import Config
 from ...policies.features import ObservationFeatures
-from ...policies.networks import TeamActors
+from ...policies.networks import TeamActors, resize_teams
 from ...scene.rollout import EpisodeResults
 from .. import de
 from ..protocol import Act, Played
@@ -95,6 +95,17 @@ class DELearner:
         """Mutation and crossover: the trials of the next generation."""
         self.trial = de.ask(self.pop, self.generator, self.params)
         self.actors.load_flat(torch.cat([self.pop, self.trial]))
+
+    def next_stage(self, cfg: Config, features: ObservationFeatures) -> None:
+        """Parents and trials as teams of the next curriculum stage's case (slot k: the
+        actor of slot k mod n_def, ``curriculum.py``); no fitness until they have played."""
+        n_def = cfg.scene.n_def
+        self.pop = resize_teams(self.pop, self.n_def, n_def)
+        self.trial = resize_teams(self.trial, self.n_def, n_def)
+        self.n_def, self.fitness = n_def, None
+        self.actors = TeamActors.from_config(2 * self.n_parents, cfg.scene, cfg.net,
+                                             self.pop.device, torch.Generator(), features)
+        self.actors.load_flat(torch.cat([self.pop, self.trial]))  # (the init is overwritten)
 
     def candidates(self) -> Tensor:
         """The population's best by its last measured fitness (all of it before any)."""

@@ -97,6 +97,11 @@ class MADDPGLearner:
             return nan, steps
         return {k: _mean([d[k] for d in losses]) for k in nan}, steps
 
+    def next_stage(self, cfg: Config, features: ObservationFeatures) -> None:
+        """x_PG and its critics for the next curriculum stage's case (``MADDPG.resized``)."""
+        self.cfg, self.features = cfg, features
+        self.pg = self.pg.resized(cfg.scene, cfg.net, features)
+
     def team(self) -> Tensor:
         """x_PG as a team vector (D,)."""
         return self.pg.actor.flat()[0]

@@ -83,6 +83,11 @@ class MRPMLearner:
         self.population.fitness = fit.clone()
         self.population.fitness[inserted] = -math.inf  # no fitness until they have played
 
+    def next_stage(self, cfg: Config, features: ObservationFeatures) -> None:
+        self.population.next_stage(cfg, features)
+        self.pg.next_stage(cfg, features)
+        self.n_def = cfg.scene.n_def
+
     def candidates(self) -> Tensor:
         return torch.cat([self.population.candidates(), self.pg.candidates()])
 

@@ -100,6 +100,11 @@ class PPOLearner:
             done = max(done, env_steps / t.max_env_steps)
         return p.lr * max(1.0 - done, 0.0)
 
+    def next_stage(self, cfg: Config, features: ObservationFeatures) -> None:
+        """Actor and critics for the next curriculum stage's case (``PPO.resized``)."""
+        self.cfg, self.features = cfg, features
+        self.ppo = self.ppo.resized(cfg.scene, cfg.net, features)
+
     def candidates(self) -> Tensor:
         return self.ppo.actor.team_flat()[None]
 
