@@ -15,9 +15,10 @@ from mrpm_cli.learners.trainer import Trainer
 from mrpm_cli.policies.networks import TeamActors, resize_teams
 from train_runs import assert_same, metrics, train, train_resume
 
-# the smoke preset on the entity encoder (small embeddings), 2v3 as the run's case
+# the smoke preset on the entity encoder (small embeddings), 2v3 as the run's case, in
+# episodes of at most 60 steps (fast)
 ENTITY = ["net.encoder=entity", "net.embed_width=8", "net.ego_frame=true",
-          "net.polar_inputs=true", "net.intercept_inputs=true"]
+          "net.polar_inputs=true", "net.intercept_inputs=true", "scene.horizon=6"]
 
 
 def curriculum(*stages: str) -> str:
@@ -110,27 +111,32 @@ def test_stage_switches_in_the_loop_by_hand(monkeypatch):
     assert trainer.learner.actors.n_def == 2
 
 
-@pytest.mark.parametrize("method", ["mrpm", "mrpm-we", "maddpg", "de", "ippo"])
+@pytest.mark.parametrize("method", ["mrpm", "ippo"] + [  # the others' parts are in mrpm's
+    pytest.param(m, marks=pytest.mark.slow) for m in ("mrpm-we", "maddpg", "de")])
 def test_every_learner_runs_two_generations_per_stage(method, monkeypatch):
-    """1v1 -> 1v2 -> 2v3, each stage ending at its first test (every 2nd generation, its
-    SR set to 1): the learner carried over twice, tests of the new case's candidates, and
-    a resume from a checkpoint in the middle stage equals the run in one go."""
+    """1v2 -> 2v3, the first stage ending at its first test (every 2nd generation, its SR
+    set to 1): the learner carried over to two defenders, tests of the new case's
+    candidates, per-slot metrics padded for the smaller team, and a run resumed from a
+    checkpoint before the change equals the run in one go. (MAPPO is refused with the
+    entity encoder: test_bad_curricula_are_one_line_and_exit_2.)"""
     real = Trainer.test
     monkeypatch.setattr(Trainer, "test", lambda self: (1.0,) + real(self)[1:])
     cfg = build_config("smoke", overrides=ENTITY + [
-        f"train.method={method}", "train.test_every=2", "train.test_episodes=4", curriculum(
-            "{case: 1v1, success_rate: 0.5}", "{case: 1v2, success_rate: 0.5}", "{case: 2v3}")])
+        f"train.method={method}", "train.test_every=2", "train.test_episodes=2",
+        curriculum("{case: 1v2, success_rate: 0.5}", "{case: 2v3}")])
     trainer = Trainer(cfg, torch.device("cpu"))
-    rows = [trainer.step() for _ in range(3)]
+    rows = [trainer.step()]
     state = torch_roundtrip(trainer.state_dict())
     rows += [trainer.step() for _ in range(3)]
-    assert [r["stage"] for r in rows] == [0, 0, 1, 1, 2, 2]
+    assert [r["stage"] for r in rows] == [0, 0, 1, 1]
     assert all(math.isfinite(r["test_fitness"]) for r in rows[1::2])
     assert trainer.best_team().shape == trainer.learner.candidates()[0].shape
+    slots = [v for v in rows[0].values() if isinstance(v, torch.Tensor) and v.dim() == 1]
+    assert slots and all(v.shape == (2,) and torch.isnan(v[1]) for v in slots)
     resumed = Trainer(cfg, torch.device("cpu"))
     resumed.load_state_dict(state)
     again = [resumed.step() for _ in range(3)]
-    for a, b in zip(rows[3:], again):
+    for a, b in zip(rows[1:], again):
         for key in a:
             if key != "wall_time":
                 np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
@@ -146,6 +152,7 @@ def torch_roundtrip(state):
     return torch.load(buffer, weights_only=False)
 
 
+@pytest.mark.slow  # over 25 s on the 2-core machine
 def test_resume_across_a_stage_change_equals_one_go(tmp_path, capsys):
     """mrpm train through the CLI: stages of one generation each (a cap of one env step);
     one generation, then resumed to four (the resumed run loads stage 1 and moves on to

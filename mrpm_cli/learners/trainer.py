@@ -22,7 +22,7 @@ import torch
 from torch import Tensor
 
 from .. import rng
-from ..config import Config
+from ..config import Config, parse_case
 from ..policies.features import ObservationFeatures
 from ..policies.networks import TeamActors, population_policy
 from ..policies.plan import PlanCommands
@@ -60,6 +60,7 @@ class Trainer:
                  make_learner: Callable[..., Learner] | None = None):
         self.cfg, self.device = cfg, device
         self.stage, self.stage_start = 0, 0  # the curriculum stage, env steps before it
+        self.slots = max([cfg.scene.n_def] + [parse_case(s.case)[0] for s in cfg.train.curriculum])
         self._play_stage()
         self.generator = torch.Generator().manual_seed(cfg.train.seed)  # every learner draw
         self.make_learner = make_learner or LEARNERS[cfg.train.method]
@@ -125,6 +126,9 @@ class Trainer:
         self.wall_time += time.perf_counter() - started
         row.update(generation=generation, stage=self.stage, env_steps=self.env_steps,
                    grad_updates=self.grad_updates, wall_time=self.wall_time)
+        for key, value in row.items():  # per-slot values: the largest team's slots, NaN beyond
+            if isinstance(value, Tensor) and value.dim() == 1 and len(value) < self.slots:
+                row[key] = torch.cat([value, value.new_full((self.slots - len(value),), math.nan)])
         stages = self.cfg.train.curriculum
         if stages and moves_on(stages[self.stage], self.stage == len(stages) - 1,
                                self.env_steps - self.stage_start, row["test_success_rate"]):
