@@ -176,11 +176,16 @@ class NetConfig:
     # hold_radii, flown by assign's controller (Assign.fly); needs --method dagger
     action: str = "accel"
     decision_every: int = 1  # with action plan: steps a choice is held (1: chosen every step)
+    # with action plan: whose controllers the modes are, assign's alone (pursue, its hold
+    # radii) or each distinct one of lookahead's variants (policies/plan.py)
+    plan_modes: str = "assign"
 
     def validate(self) -> None:
         _require(self.action in ("accel", "plan"),
                  f"net.action must be 'accel' or 'plan', not {echo(repr(self.action))}")
         _require(self.decision_every >= 1, "net.decision_every must be at least 1")
+        _require(self.plan_modes in ("assign", "lookahead"),
+                 f"net.plan_modes must be 'assign' or 'lookahead', not {echo(repr(self.plan_modes))}")
         _require(self.action != "plan" or self.encoder == "mlp",
                  "net.action plan needs net.encoder mlp (the entity encoder has no "
                  "per-intruder head yet)")

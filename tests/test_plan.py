@@ -59,8 +59,9 @@ def test_a_chosen_intruder_and_mode_fly_assigns_controller():
     logits = torch.zeros(1, 2, 6)
     logits[0, 0, 3] = 1.0  # defender 0: place 1 (intruder 1, second nearest), hold
     logits[0, 1, 0] = 1.0  # defender 1: place 0 (intruder 2, nearest), pursue
-    target, hold = plan.choose(logits, x, obs)
-    assert target.tolist() == [[1, 2]] and hold.tolist() == [[40.0, 0.0]]
+    target, mode = plan.choose(logits, x, obs)
+    assert target.tolist() == [[1, 2]] and mode.tolist() == [[1, 0]]
+    hold = torch.tensor([[40.0, 0.0]])
     expected = accel_to_action(plan.controller.fly(state, target, hold).accel,
                                cfg.scene.def_a_max)
     assert torch.equal(plan(state, obs, x, logits), expected)
@@ -76,8 +77,8 @@ def test_intruders_that_are_done_are_never_chosen():
     logits = torch.zeros(1, 2, 6)
     logits[0, :, 4] = 10.0  # place 2 (intruder 2), pursue: masked out
     logits[0, :, 3] = 5.0  # place 1 (intruder 0), hold
-    target, hold = plan.choose(logits, x, obs)
-    assert target.tolist() == [[0, 0]] and hold.tolist() == [[40.0, 40.0]]
+    target, mode = plan.choose(logits, x, obs)
+    assert target.tolist() == [[0, 0]] and mode.tolist() == [[1, 1]]
     # none running: no target (assign's controller then guards)
     cfg, state, obs = _hand_state(int_running=(False, False, False))
     assert plan.choose(logits, features(obs), obs)[0].tolist() == [[-1, -1]]
@@ -107,12 +108,12 @@ def test_held_decisions_last_decision_every_steps():
     a0 = plan(state, obs, x, first)  # step 0: chosen
     held = plan(replace(state, step=1), obs, x, second)  # step 1: the step-0 choice held
     assert torch.equal(held, plan.fly(replace(state, step=1), torch.tensor([[2, 2]]),
-                                      torch.zeros(1, 2)))
+                                      torch.zeros(1, 2, dtype=torch.long)))
     assert torch.equal(a0, held)
     plan(replace(state, step=2), obs, x, second)
     fresh = plan(replace(state, step=3), obs, x, second)  # step 3: chosen again
     assert torch.equal(fresh, plan.fly(replace(state, step=3), torch.tensor([[1, 1]]),
-                                       torch.full((1, 2), 40.0)))
+                                       torch.ones(1, 2, dtype=torch.long)))
 
 
 def test_plan_actions_need_the_dagger_method_and_the_mlp():
@@ -182,3 +183,37 @@ def test_evaluating_a_plan_team_never_lets_assign_or_lookahead_plan(tmp_path, mo
     assert main(["export", str(run), "--format", "torchscript", "--out", str(target)]) == 2
     err = capsys.readouterr().err
     assert "plan-level" in err and err.count("\n") == 1 and not target.exists()
+
+
+def test_lookahead_modes_are_the_distinct_controllers_of_its_variants():
+    """2v3's lookahead (presets/scripted/2v3.yaml): variants 0 and 4 differ only in their
+    planning, so they share a controller, holding at 25, 40 and 55; variants 1 and 2 hold
+    at none; variant 3 holds at 30 and 50. Modes: c0 pursue/25/40/55, c1 pursue, c2
+    pursue, c3 pursue/30/50 -> 9 modes, 27 classes."""
+    cfg, state, obs = _hand_state()
+    cfg = replace(cfg, net=replace(cfg.net, plan_modes="lookahead"))
+    plan, features = _commands(cfg)
+    assert plan.modes == [(0, 0.0), (0, 25.0), (0, 40.0), (0, 55.0), (1, 0.0), (2, 0.0),
+                          (3, 0.0), (3, 30.0), (3, 50.0)]
+    assert plan.variant_controller == (0, 1, 2, 3, 0) and plan.n_classes == 27
+    c3 = plan.controllers[3]
+    assert (c3.approach_speeds[0], c3.avoid_dist, c3.near_dist, c3.idle) == (9.0, 4.0, 15.0,
+                                                                             "chase")
+    # variant 3: defender 0 pursues intruder 2 (place 0) -> mode 6; defender 1 holds on
+    # intruder 0 (place 2) at 55 -> c3's nearest, 50 -> mode 8
+    target, hold = torch.tensor([[2, 0]]), torch.tensor([[0.0, 55.0]])
+    assert plan.classes(target, hold, obs, torch.tensor([3])).tolist() == [[6, 2 * 9 + 8]]
+    # variant 1 holds at none: pursue (mode 4); variant 4's hold at 25 is c0's (mode 1)
+    assert plan.classes(target, hold, obs, torch.tensor([1])).tolist() == [[4, 2 * 9 + 4]]
+    hold25 = torch.tensor([[25.0, 25.0]])
+    assert plan.classes(target, hold25, obs, torch.tensor([4])).tolist() == [[1, 2 * 9 + 1]]
+    # each defender flown by its own mode's controller (on 8 episodes' first states)
+    state, _ = MRPE(cfg.scene).reset(rng.train_seeds(0, 0, 8))
+    target, mode = torch.tensor([[2, 0]]).expand(8, 2), torch.tensor([[6, 1]]).expand(8, 2)
+    a = plan.fly(state, target, mode)
+    radius = torch.tensor([[0.0, 25.0]]).expand(8, 2)  # each controller flies both
+    own3 = accel_to_action(c3.fly(state, target, radius).accel, cfg.scene.def_a_max)
+    own0 = accel_to_action(plan.controllers[0].fly(state, target, radius).accel,
+                           cfg.scene.def_a_max)
+    assert torch.equal(a[:, 0], own3[:, 0]) and torch.equal(a[:, 1], own0[:, 1])
+    assert not torch.equal(own3[:, 1], own0[:, 1])  # the rows came from different flights

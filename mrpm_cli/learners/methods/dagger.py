@@ -105,13 +105,13 @@ class DAggerLearner:
         if rows.shape[0] == 0:
             return
         part = state if rows.shape[0] == state.seeds.shape[0] else select_episodes(state, rows)
-        wins = None
+        wins = variant = None
         if isinstance(self.teacher, Lookahead):
             label = self.teacher.label(part)
-            decision, wins = label.decision, label.wins
+            decision, wins, variant = label.decision, label.wins, label.variant
         else:
             decision = self.teacher.decide(part)
-        y = self.plan.classes(decision.target, decision.hold_radius, obs[rows])
+        y = self.plan.classes(decision.target, decision.hold_radius, obs[rows], variant)
         y = torch.where(part.running[:, :self.features.n_def], y, torch.full_like(y, -1))
         self._new.append((x[rows], y, wins))
 
