@@ -186,9 +186,6 @@ class NetConfig:
         _require(self.decision_every >= 1, "net.decision_every must be at least 1")
         _require(self.plan_modes in ("assign", "lookahead"),
                  f"net.plan_modes must be 'assign' or 'lookahead', not {echo(repr(self.plan_modes))}")
-        _require(self.action != "plan" or self.encoder == "mlp",
-                 "net.action plan needs net.encoder mlp (the entity encoder has no "
-                 "per-intruder head yet)")
         _require(self.encoder in ("mlp", "entity"),
                  f"net.encoder must be 'mlp' or 'entity', not {echo(repr(self.encoder))}")
         _require(self.embed_width >= 1, "net.embed_width must be positive")

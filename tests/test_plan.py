@@ -116,13 +116,11 @@ def test_held_decisions_last_decision_every_steps():
                                        torch.ones(1, 2, dtype=torch.long)))
 
 
-def test_plan_actions_need_the_dagger_method_and_the_mlp():
+def test_plan_actions_need_the_dagger_method():
     with pytest.raises(ConfigError, match="dagger"):
         build_config("smoke", overrides=["net.action=plan"])
     with pytest.raises(ConfigError, match="dagger"):
         build_config("smoke", overrides=["train.method=dagger"])
-    with pytest.raises(ConfigError, match="mlp"):
-        build_config("smoke", overrides=PLAN + ["net.encoder=entity"])
     with pytest.raises(ConfigError, match="teacher"):
         build_config("smoke", overrides=PLAN + ["dagger.teacher=greedy"])
 
@@ -133,9 +131,10 @@ def _same(a: dict, b: dict) -> bool:
                (a[k] != a[k] and b[k] != b[k]) for k in keys)
 
 
-def test_dagger_trains_two_generations_and_resumes_as_one_go():
+@pytest.mark.parametrize("encoder", ["mlp", "entity"])
+def test_dagger_trains_two_generations_and_resumes_as_one_go(encoder):
     cfg = build_config("smoke", overrides=PLAN + ["dagger.teacher=assign", "train.test_every=2",
-                                                  "dagger.dataset=40"])
+                                                  "dagger.dataset=40", f"net.encoder={encoder}"])
     trainer = Trainer(cfg, torch.device("cpu"))
     first = trainer.step()
     state = trainer.state_dict()
@@ -217,3 +216,36 @@ def test_lookahead_modes_are_the_distinct_controllers_of_its_variants():
                            cfg.scene.def_a_max)
     assert torch.equal(a[:, 0], own3[:, 0]) and torch.equal(a[:, 1], own0[:, 1])
     assert not torch.equal(own3[:, 1], own0[:, 1])  # the rows came from different flights
+
+
+def test_the_entity_plan_head_scores_each_intruder_from_its_own_token():
+    """Without sorting, the intruders' places are their scene indices: swapping two
+    intruders in the observation swaps their blocks of logits (each block the scorer's
+    output for that intruder's token and the shared context), and a team of one network
+    scores the intruders of any case (2v3: 3 blocks, 3v5: 5, same parameters)."""
+    from mrpm_cli.policies.features import ObservationFeatures
+    from mrpm_cli.policies.networks import TeamActors
+
+    over = PLAN + ["net.encoder=entity", "net.sort_intruders=false"]
+    cfg = build_config("smoke", overrides=over)
+    features = ObservationFeatures.from_config(cfg.scene, cfg.net)
+    plan = PlanCommands.from_config(cfg, features)
+    actors = TeamActors.from_config(1, cfg.scene, cfg.net, features=features, plan=plan,
+                                    generator=torch.Generator().manual_seed(0))
+    state, obs = MRPE(cfg.scene).reset(rng.train_seeds(0, 0, 4))
+    logits = actors.logits(features(obs)[None])[0]  # (4, n_def, 3 * n_modes)
+    assert logits.shape == (4, 2, 3 * plan.n_modes)
+    # swap intruders 0 and 2 in both halves of every defender's observation
+    n_agents, block = cfg.scene.n_def + cfg.scene.n_int, obs.shape[-1] // (2 * (2 + 3))
+    view = obs.unflatten(-1, (2, n_agents, block)).clone()
+    view[..., [2, 4], :] = view[..., [4, 2], :]
+    swapped = actors.logits(features(view.flatten(-3))[None])[0].unflatten(-1, (3, -1))
+    blocks = logits.unflatten(-1, (3, -1))
+    torch.testing.assert_close(swapped[..., [2, 1, 0], :], blocks)
+    big = build_config("smoke", case="3v5", overrides=over)
+    big_features = ObservationFeatures.from_config(big.scene, big.net)
+    other = TeamActors.from_config(1, big.scene, big.net, features=big_features,
+                                   plan=PlanCommands(plan.controllers, big_features))
+    assert other.agent_dim == actors.agent_dim  # one network per defender, any team size
+    assert other.logits(big_features(MRPE(big.scene).reset(rng.train_seeds(0, 0, 4))[1])[None]
+                        ).shape == (1, 4, 3, 5 * plan.n_modes)

@@ -260,10 +260,10 @@ class ObservationFeatures(nn.Module):
         return self._ranks(_intruder_key(x[1, self.n_def:])).T.reshape(*lead, self.n_int)
 
     def intruder_running(self, x: Tensor) -> Tensor:
-        """Network inputs (..., out_dim) in the flat layout (not ``tokens``) -> whether the
-        intruder at each input place runs (..., n_int), from its current Run value."""
+        """Network inputs (..., out_dim) -> whether the intruder at each input place runs
+        (..., n_int), from its current Run value."""
         if self.token_layout:
-            raise ValueError("intruder_running reads the flat layout, not the entity tokens")
+            return self.tokens(x)[2]
         return x[..., self._int_idx[:, BLOCK + 4]] > 0.5
 
     def _ranks(self, key: Tensor) -> Tensor:

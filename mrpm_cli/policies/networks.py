@@ -152,42 +152,59 @@ class StackedMLP(_Stacked):
 class StackedEntityNet(_Stacked):
     """M entity encoders run together (the module docstring): tokens with a leading (M, B)
     -> (M, B, out). ``own_extra`` and ``mate_extra`` widen the own and the other defenders'
-    tokens (a critic appends actions there)."""
+    tokens (a critic appends actions there). With ``per_intruder`` k > 0 (plan-level
+    actions) the head's output is a context of ``width`` (ReLU), and a scorer gives each
+    intruder k values from the context, that intruder's embedding and its token:
+    (M, B, n_int * k), intruder-major, so one network scores any number of intruders."""
 
     def __init__(self, n_models: int, own_dim: int, int_dim: int, mate_dim: int, embed: int,
                  width: int, out_dim: int, layers: int, out_act: str = "none",
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None, layer_norm: bool = False) -> None:
+                 generator: torch.Generator | None = None, layer_norm: bool = False,
+                 per_intruder: int = 0) -> None:
         super().__init__()
-        self.n_models, self.embed = n_models, embed
+        self.n_models, self.embed, self.per_intruder = n_models, embed, per_intruder
         kw = dict(device=device, dtype=dtype, generator=generator, layer_norm=layer_norm)
         self.intruder = StackedMLP(n_models, int_dim, embed, embed, 2, "relu", **kw)
         self.mate = StackedMLP(n_models, mate_dim, embed, embed, 2, "relu", **kw)
-        self.head = StackedMLP(n_models, own_dim + 4 * embed, width, out_dim, layers, out_act, **kw)
+        head_out, head_act = (width, "relu") if per_intruder else (out_dim, out_act)
+        self.head = StackedMLP(n_models, own_dim + 4 * embed, width, head_out, layers,
+                               head_act, **kw)
+        self.score = (StackedMLP(n_models, width + embed + int_dim, width, per_intruder, 2,
+                                 "none", **kw) if per_intruder else None)
 
     def ordered_parameters(self) -> list[Tensor]:
         return (self.intruder.ordered_parameters() + self.mate.ordered_parameters()
-                + self.head.ordered_parameters())
+                + self.head.ordered_parameters()
+                + (self.score.ordered_parameters() if self.score is not None else []))
 
     def forward(self, own: Tensor, ints: Tensor, int_run: Tensor, mates: Tensor,
                 mate_run: Tensor, models: slice | None = None, logits: bool = False) -> Tensor:
         """own (M', B, d), ints (M', B, n_int, d_i), int_run (M', B, n_int) bool, mates
         (M', B, n_mates, d_m), mate_run (M', B, n_mates) -> (M', B, out)."""
-        pooled = [self._pool(self.intruder, ints, int_run, models),
-                  self._pool(self.mate, mates, mate_run, models)]
-        return self.head(torch.cat([own] + pooled, -1), models, logits)
+        e_int, pooled_int = self._pool(self.intruder, ints, int_run, models)
+        _, pooled_mate = self._pool(self.mate, mates, mate_run, models)
+        joined = torch.cat([own, pooled_int, pooled_mate], -1)
+        if self.score is None:
+            return self.head(joined, models, logits)
+        context = self.head(joined, models)  # (M', B, width), ReLU
+        M, B, n = ints.shape[:3]
+        tokens = torch.cat([context[:, :, None].expand(-1, -1, n, -1), e_int, ints], -1)
+        return self.score(tokens.reshape(M, B * n, -1), models).reshape(M, B, -1)
 
-    def _pool(self, mlp: StackedMLP, tokens: Tensor, run: Tensor, models) -> Tensor:
-        """Masked mean and max of the running tokens' embeddings: (M', B, 2 embed); zeros
+    def _pool(self, mlp: StackedMLP, tokens: Tensor, run: Tensor, models
+              ) -> tuple[Tensor | None, Tensor]:
+        """The running tokens' embeddings (M', B, n, embed), zero where a token does not
+        run (None without tokens), and their masked mean and max (M', B, 2 embed); zeros
         where none runs."""
         M, B, n, d = tokens.shape
         if n == 0:
-            return tokens.new_zeros(M, B, 2 * self.embed)
+            return None, tokens.new_zeros(M, B, 2 * self.embed)
         e = mlp(tokens.reshape(M, B * n, d), models).reshape(M, B, n, self.embed)
         mask = run.to(e.dtype).unsqueeze(-1)
         e = e * mask  # embeddings are >= 0 (ReLU), so a masked token never wins the max
         mean = e.sum(-2) / mask.sum(-2).clamp(min=1.0)
-        return torch.cat([mean, e.amax(-2)], -1)
+        return e, torch.cat([mean, e.amax(-2)], -1)
 
 
 def _features(features: ObservationFeatures | None, obs_dim: int, entity: bool
@@ -233,8 +250,6 @@ class TeamActors(nn.Module):
         self.n_teams, self.n_def, self.obs_dim = n_teams, n_def, obs_dim
         self.plan = plan
         self.out_dim = ACT_DIM if plan is None else plan.n_classes
-        if plan is not None and encoder != "mlp":
-            raise ValueError("plan-level actions need the mlp encoder")
         self.entity = _check_encoder(encoder)
         self.features = _features(features, obs_dim, self.entity)
         M, kw = n_teams * n_def, dict(device=device, dtype=dtype, generator=generator,
@@ -242,7 +257,8 @@ class TeamActors(nn.Module):
         if self.entity:
             f = self.features
             self.net = StackedEntityNet(M, f.own_dim, f.int_dim, f.mate_dim, embed, width,
-                                        ACT_DIM, layers, "sigmoid", **kw)
+                                        ACT_DIM, layers, "sigmoid", **kw,
+                                        per_intruder=0 if plan is None else plan.n_modes)
         else:
             in_dim = obs_dim if self.features is None else self.features.out_dim
             self.net = StackedMLP(M, in_dim, width, self.out_dim, layers, "sigmoid", **kw)
