@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -46,6 +46,42 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
     low = 0.0 if successes == 0 else max(0.0, centre - half)
     high = 1.0 if successes == n else min(1.0, centre + half)
     return (low, high)
+
+
+@dataclass(frozen=True)
+class Paired:
+    """Two policies on the same episodes: ``a_only`` episodes won by a alone, ``b_only`` by
+    b alone, of ``episodes``; the SR difference a - b with its 95 % interval, and the exact
+    McNemar test's two-sided p-value (a binomial test of the discordant episodes)."""
+
+    episodes: int
+    a_only: int
+    b_only: int
+    difference: float
+    ci_low: float
+    ci_high: float
+    p_value: float
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def paired_test(a: np.ndarray, b: np.ndarray, z: float = 1.959963984540054) -> Paired:
+    """McNemar's exact test and the paired SR difference of two success arrays over the
+    same episodes (the interval: the normal one of the paired difference)."""
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    if a.shape != b.shape:
+        raise ValueError(f"paired episodes differ in number: {a.shape} and {b.shape}")
+    n = int(a.size)
+    a_only, b_only = int((a & ~b).sum()), int((~a & b).sum())
+    d = a_only + b_only
+    k = min(a_only, b_only)
+    # P(X <= k) for X ~ Binomial(d, 1/2), summed in log space (d reaches thousands)
+    tail = sum(math.exp(math.lgamma(d + 1) - math.lgamma(i + 1) - math.lgamma(d - i + 1)
+                        - d * math.log(2)) for i in range(k + 1)) if d else 1.0
+    diff = (a_only - b_only) / n if n else 0.0
+    half = z * math.sqrt(max(d - (a_only - b_only) ** 2 / n, 0.0)) / n if n else 0.0
+    return Paired(n, a_only, b_only, diff, diff - half, diff + half, min(1.0, 2 * tail))
 
 
 def episode_columns(results: EpisodeResults) -> dict[str, np.ndarray]:

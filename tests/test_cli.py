@@ -148,3 +148,49 @@ def test_diagnose_failures_of_a_committed_run_beside_a_baseline(capsys, monkeypa
         assert sum(t["split"].values()) == 16
     code, _, err = run(["diagnose", "failures", COMMITTED_RUN, "--case", "3v5"], capsys)
     assert code == 2 and "is a 2v3 run, not 3v5" in err
+
+
+def test_paired_test_by_hand():
+    """McNemar exact: 10 episodes won by a alone and 2 by b alone -> P(X <= 2) for X ~
+    Bin(12, 1/2) = (1 + 12 + 66) / 4096, two-sided 0.0386; the paired difference 8/100
+    with half-width 1.96 sqrt(12 - 64/100) / 100."""
+    import math
+
+    import numpy as np
+
+    from mrpm_cli.evaluation import paired_test
+
+    a = np.array([True] * 10 + [False] * 2 + [True] * 50 + [False] * 38)
+    b = np.array([False] * 10 + [True] * 2 + [True] * 50 + [False] * 38)
+    r = paired_test(a, b)
+    assert (r.episodes, r.a_only, r.b_only) == (100, 10, 2)
+    assert math.isclose(r.p_value, 2 * 79 / 4096)
+    half = 1.959963984540054 * math.sqrt(12 - 64 / 100) / 100
+    assert math.isclose(r.difference, 0.08) and math.isclose(r.ci_high - 0.08, half)
+    assert paired_test(a, a).p_value == 1.0 and paired_test(a, a).difference == 0.0
+    assert math.isclose(paired_test(np.ones(3, bool), np.zeros(3, bool)).p_value, 0.25)
+
+
+def test_evaluate_paired_against_an_earlier_evaluation(tmp_path, capsys):
+    """--paired: McNemar against another evaluation of the same episodes, its counts those
+    of the two eval.h5 files; other episodes are refused before anything is played."""
+    import numpy as np
+
+    from mrpm_cli.runs.h5 import read_table
+
+    base = ["evaluate", "--case", "2v3", "-n", "40", "-q", "--threads", "1"]
+    assert run(base + ["--baseline", "greedy", "--out", str(tmp_path / "g")], capsys)[0] == 0
+    code, out, err = run(base + ["--baseline", "assign", "--out", str(tmp_path / "a"),
+                                 "--paired", str(tmp_path / "g"), "--json"], capsys)
+    assert code == 0, err
+    p = json.loads(out)["paired"]
+    a = read_table(tmp_path / "a" / "eval.h5")[0]["success"].astype(bool)
+    g = read_table(tmp_path / "g" / "eval.h5")[0]["success"].astype(bool)
+    assert (p["a_only"], p["b_only"]) == (int((a & ~g).sum()), int((~a & g).sum()))
+    assert p["a_only"] > 0 and np.isclose(p["difference"], a.mean() - g.mean())
+    code, _, err = run(base[:4] + ["41", "-q", "--baseline", "assign", "--out",
+                                   str(tmp_path / "b"), "--paired", str(tmp_path / "g")], capsys)
+    assert code == 2 and "other episodes" in err and err.count("\n") == 1
+    assert not (tmp_path / "b").exists()
+    code, _, err = run(base + ["--baseline", "assign", "--paired", str(tmp_path / "none")], capsys)
+    assert code == 2 and "no eval.h5" in err

@@ -6,16 +6,19 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Optional
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
 
+from .. import rng
 from ..config import ConfigError, with_eval
 from ..errors import echo
-from ..evaluation import Summary, evaluate_into, scripted_policy
+from ..evaluation import Summary, evaluate_into, paired_test, scripted_policy
 from ..names import SCRIPTED
 from ..paths import check_path, check_writable
 from ..progress import stderr
+from ..runs.h5 import read_table
 from ..runs.folder import check_claim, claim_folder, runs_dir, write_records
 from ..runs.training import best_team_policy, load_run_config
 from .options import (Case, Device, Json, Out, Preset, Quiet, Seed, Set, Threads, emit_json,
@@ -33,6 +36,7 @@ def evaluate(
     device: Device = "cpu",
     threads: Threads = None,
     out: Out = None,
+    paired: Annotated[Optional[Path], typer.Option("--paired", metavar="DIR", help="An earlier evaluation's folder (or its eval.h5) of the same episodes (same --episodes and --seed, e.g. a --baseline assign): also print the paired SR difference and McNemar's exact test against it.")] = None,
     as_json: Json = False,
     quiet: Quiet = False,
 ) -> None:
@@ -45,6 +49,7 @@ def evaluate(
         raise ConfigError("give either a RUN folder or --baseline NAME")
     if out is not None:
         out = check_path(out, "--out")
+    other = read_paired(paired) if paired is not None else None  # before the slow part
     dev = setup_compute(device, threads)
     if run is not None:
         if preset is not None:
@@ -79,18 +84,47 @@ def evaluate(
     # --episodes and --seed are checked (and recorded) as eval.episodes and eval.seed
     cfg = with_eval(cfg, episodes, seed)
     n = cfg.eval.episodes
+    if other is not None and not np.array_equal(other["seed"], rng.eval_seeds(seed, 0, n).numpy()):
+        raise ConfigError(f"--paired: {echo(paired)} played other episodes (give the same "
+                          f"--episodes and --seed)")
     if folder is None:  # into the training run itself: eval.h5 only, its records stay
         report = evaluate_into(run, cfg, make_policy, name, n, seed, dev, quiet)
     else:
         with claim_folder(folder, kind) as folder:
             report = evaluate_into(folder, cfg, make_policy, name, n, seed, dev, quiet)
             write_records(folder, cfg, kind)
+    if other is not None:
+        report["paired"] = paired_against(folder or run, other)
     if as_json:
         emit_json(report)
     else:
         print_summary(Summary(**{k: report[k] for k in Summary.__dataclass_fields__}),
                       f"{name} on {cfg.scene.case}, {n} episodes, seed {seed}")
         stderr.print(f"episodes written to {report['eval_file']} ({report['seconds']:.1f} s)")
+        if other is not None:
+            p = report["paired"]
+            print(f"paired with {paired}: {p['a_only']} episodes won here alone, "
+                  f"{p['b_only']} there alone; SR difference {p['difference']:+.2%} (95 % CI "
+                  f"{p['ci_low']:+.2%} to {p['ci_high']:+.2%}), McNemar p = {p['p_value']:.3g}")
+
+
+def read_paired(path: Path) -> dict:
+    """The seeds and successes of the evaluation at ``path`` (a folder or its eval.h5)."""
+    path = check_path(path, "--paired")
+    file = path / "eval.h5" if path.is_dir() else path
+    if not file.is_file():
+        raise ConfigError(f"--paired: no evaluation at {echo(path)} (no eval.h5)")
+    try:
+        cols, _ = read_table(file)
+        return {"seed": cols["seed"], "success": cols["success"]}
+    except (OSError, KeyError):
+        raise ConfigError(f"--paired: {echo(file)} is not an evaluation file") from None
+
+
+def paired_against(folder: Path, other: dict) -> dict:
+    """This evaluation (``folder``'s eval.h5) against ``other`` on the same episodes."""
+    cols, _ = read_table(Path(folder) / "eval.h5")  # its episodes: checked before playing
+    return paired_test(cols["success"], other["success"]).to_dict()
 
 
 def print_summary(s: Summary, title: str) -> None:
