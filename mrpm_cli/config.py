@@ -311,6 +311,9 @@ class DAggerConfig:
     updates: int = 200  # cross-entropy minibatch steps per generation
     batch_size: int = 512  # labelled states per minibatch step
     lr: float = 0.001  # Adam
+    # the student's own choice is the label of every state from which the student, played
+    # forward in simulation, wins; the teacher labels only the states it loses from
+    student_first: bool = False
 
     def validate(self) -> None:
         _require(self.teacher in ("lookahead", "assign"),
@@ -466,6 +469,9 @@ class Config:
         _require((self.train.method == "dagger") == (self.net.action == "plan"),
                  "train.method dagger trains plan-level actors and only those: use it with "
                  "net.action=plan, and net.action=plan with --method dagger")
+        _require(not self.dagger.student_first or self.net.decision_every == 1,
+                 "dagger.student_first simulates a student that decides every step: it needs "
+                 "net.decision_every 1")
         return self
 
     def to_dict(self) -> dict[str, Any]:

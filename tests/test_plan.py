@@ -19,7 +19,7 @@ from mrpm_cli.policies.assign import Assign
 from mrpm_cli.policies.intercept import accel_to_action
 from mrpm_cli.policies.lookahead import Lookahead
 from mrpm_cli.policies.plan import PlanCommands
-from mrpm_cli.scene.mrpe import MRPE
+from mrpm_cli.scene.mrpe import MRPE, select_episodes
 
 PLAN = ["train.method=dagger", "net.action=plan", "net.sort_intruders=true",
         "dagger.episodes=4", "dagger.label_every=60", "dagger.updates=5",
@@ -249,3 +249,50 @@ def test_the_entity_plan_head_scores_each_intruder_from_its_own_token():
     assert other.agent_dim == actors.agent_dim  # one network per defender, any team size
     assert other.logits(big_features(MRPE(big.scene).reset(rng.train_seeds(0, 0, 4))[1])[None]
                         ).shape == (1, 4, 3, 5 * plan.n_modes)
+
+
+def test_student_first_keeps_the_students_choice_where_it_wins(monkeypatch):
+    """dagger.student_first: where the student wins from a state in simulation, its own
+    argmax choice is the label; elsewhere the teacher's. With the student's wins forced to
+    every other state, the labels alternate between the two sources."""
+    cfg = build_config("smoke", overrides=PLAN + ["dagger.teacher=assign",
+                                                  "dagger.student_first=true"])
+    trainer = Trainer(cfg, torch.device("cpu"))
+    learner = trainer.learner
+    env = MRPE(cfg.scene)
+    state, obs = env.reset(rng.train_seeds(0, 0, 6))
+    for _ in range(5):
+        state, obs, _ = env.step(state, learner.assign(state, obs))
+    forced = torch.tensor([True, False] * 3)
+    monkeypatch.setattr(learner, "_student_wins", lambda part, o: forced)
+    x = learner.features(obs)
+    learner._new = []
+    learner._label(state, obs, x)
+    _, y, _, won = learner._new[0]
+    own = learner.plan.masked(learner.actor.logits(x[None])[0], x).argmax(-1)
+    d = learner.teacher.decide(select_episodes(state, (~forced).nonzero()[:, 0]))
+    taught = learner.plan.classes(d.target, d.hold_radius, obs[~forced])
+    assert torch.equal(won, forced)
+    assert torch.equal(y[forced], own[forced]) and torch.equal(y[~forced], taught)
+
+
+def test_the_students_simulated_wins_are_its_play_from_those_states():
+    cfg = build_config("smoke", overrides=PLAN + ["dagger.teacher=assign",
+                                                  "dagger.student_first=true"])
+    learner = Trainer(cfg, torch.device("cpu")).learner
+    env = MRPE(cfg.scene)
+    state, obs = env.reset(rng.train_seeds(0, 0, 16))
+    for _ in range(30):
+        state, obs, _ = env.step(state, learner.assign(state, obs))
+    from mrpm_cli.config import RewardConfig
+    from mrpm_cli.policies.lookahead import simulation_seeds
+    from mrpm_cli.policies.networks import team_policy
+    from mrpm_cli.scene.rollout import play
+
+    sim = replace(state, seeds=simulation_seeds(state.seeds))
+    expected = play(env, team_policy(learner.actor, 0), None, RewardConfig(),
+                    start=(sim, obs)).success
+    assert torch.equal(learner._student_wins(state, obs), expected)
+    with pytest.raises(ConfigError, match="decision_every"):
+        build_config("smoke", overrides=PLAN + ["dagger.student_first=true",
+                                                "net.decision_every=2"])

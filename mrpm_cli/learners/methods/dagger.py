@@ -8,7 +8,11 @@ choice, flown by ``Assign.fly``). At every ``dagger.label_every``-th step the te
 (``dagger.teacher``: ``lookahead``, which plays ``assign`` variants forward in the scene,
 or ``assign``) labels the states of every running episode with its decision per defender
 (target and mode, ``PlanCommands.classes``); the network inputs and labels join a dataset
-of the newest ``dagger.dataset`` labelled states. Then ``dagger.updates`` minibatch steps
+of the newest ``dagger.dataset`` labelled states. With ``dagger.student_first`` the
+student is first played forward in simulation from each state to be labelled (greedy,
+deciding every step, on the simulation seeds lookahead uses); where it wins, its own choice
+is the label, and the teacher labels only the states it loses from: the labels improve on
+the student and on the teacher both, and the teacher's cost falls as the student learns. Then ``dagger.updates`` minibatch steps
 of cross-entropy (Adam) on the whole dataset, the logits of intruders that do not run
 masked out as in play. x* candidates: the student team. The dataset, the optimiser and
 the actors are in the checkpoint, so a resumed run equals one played in one go.
@@ -21,19 +25,21 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import replace
 
 import torch
 from torch import Tensor
 from torch.nn import functional as F
 
-from ...config import Config
+from ...config import Config, RewardConfig
 from ...evaluation import scripted_policy
 from ...policies.defenders import recall
 from ...policies.features import ObservationFeatures
-from ...policies.lookahead import Lookahead
+from ...policies.lookahead import Lookahead, simulation_seeds
 from ...policies.networks import TeamActors
 from ...policies.plan import PlanCommands
-from ...scene.mrpe import select_episodes
+from ...scene.mrpe import MRPE, select_episodes
+from ...scene.rollout import play
 from ..protocol import Act, Played, episode_columns, episode_metrics
 
 
@@ -48,6 +54,9 @@ class DAggerLearner:
                           "that the student chose, before its updates",
         "teacher_wins": "share of this generation's labelled states from which lookahead's "
                         "chosen variant won in simulation (NaN with dagger.teacher assign)",
+        "student_wins": "share of this generation's labelled states from which the student "
+                        "won in simulation (its own choice their label; NaN without "
+                        "dagger.student_first)",
         "loss": "mean cross-entropy over the generation's minibatch steps (NaN without any)",
     }
     records = False
@@ -63,13 +72,15 @@ class DAggerLearner:
         self.opt = torch.optim.Adam(self.actor.parameters(), lr=self.d.lr)
         self.assign = scripted_policy("assign", cfg)  # flies the beta share of the episodes
         self.teacher = scripted_policy(self.d.teacher, cfg)
+        self.env = MRPE(cfg.scene, device)  # the student's simulations (student_first)
         n_def = cfg.scene.n_def
         self.x = torch.zeros(self.d.dataset, n_def, features.out_dim, device=device)
         self.y = torch.full((self.d.dataset, n_def), -1, dtype=torch.long, device=device)
         self.count = 0  # labelled states ever added (the dataset is a ring of the newest)
         self.generation = 0
         self._flown: tuple[Tensor, Tensor] | None = None  # (seeds, flown by assign) this generation
-        self._new: list[tuple[Tensor, Tensor, Tensor | None]] = []  # this generation's labels
+        # this generation's labels: (inputs, classes, teacher won, student won)
+        self._new: list[tuple[Tensor, Tensor, Tensor | None, Tensor | None]] = []
 
     def beta(self) -> float:
         return self.d.beta * self.d.beta_decay ** self.generation
@@ -99,29 +110,56 @@ class DAggerLearner:
         return act
 
     def _label(self, state, obs: Tensor, x: Tensor) -> None:
-        """The teacher's decisions at the running episodes of this step, as class indices
-        (-1 for dead defenders and where no intruder runs), kept for ``learn``."""
+        """The labels at the running episodes of this step, as class indices (-1 for dead
+        defenders and where no intruder runs), kept for ``learn``: the teacher's decisions,
+        or with ``student_first`` the student's own where it wins from here."""
         rows = (~state.ended).nonzero()[:, 0]
         if rows.shape[0] == 0:
             return
         part = state if rows.shape[0] == state.seeds.shape[0] else select_episodes(state, rows)
-        wins = variant = None
-        if isinstance(self.teacher, Lookahead):
-            label = self.teacher.label(part)
-            decision, wins, variant = label.decision, label.wins, label.variant
-        else:
-            decision = self.teacher.decide(part)
-        y = self.plan.classes(decision.target, decision.hold_radius, obs[rows], variant)
+        o, xr = obs[rows], x[rows]
+        y = torch.full((rows.shape[0], self.features.n_def), -1, dtype=torch.long,
+                       device=x.device)
+        mine = torch.zeros(rows.shape[0], dtype=torch.bool, device=x.device)
+        student_won = None
+        if self.d.student_first:
+            mine = student_won = self._student_wins(part, o)
+            with torch.no_grad():
+                y[mine] = self.plan.masked(self.actor.logits(xr[mine][None])[0], xr[mine]).argmax(-1)
+        wins = None
+        if bool((~mine).any()):
+            taught = (~mine).nonzero()[:, 0]
+            sub = part if taught.shape[0] == rows.shape[0] else select_episodes(part, taught)
+            variant = None
+            if isinstance(self.teacher, Lookahead):
+                label = self.teacher.label(sub)
+                decision, wins, variant = label.decision, label.wins, label.variant
+            else:
+                decision = self.teacher.decide(sub)
+            y[taught] = self.plan.classes(decision.target, decision.hold_radius, o[taught],
+                                          variant)
         y = torch.where(part.running[:, :self.features.n_def], y, torch.full_like(y, -1))
-        self._new.append((x[rows], y, wins))
+        self._new.append((xr, y, wins, student_won))
+
+    def _student_wins(self, state, obs: Tensor) -> Tensor:
+        """Whether the student, played greedily from these states to the end in simulation
+        (lookahead's simulation seeds, a choice every step), wins each episode (B,)."""
+        def student(s, o):
+            x = self.features(o)
+            return self.plan.fly(s, *self.plan.choose(self.actor.logits(x[None])[0], x, o))
+
+        sim = replace(state, seeds=simulation_seeds(state.seeds))
+        return play(self.env, student, None, RewardConfig(), compact=True,
+                    start=(sim, obs)).success
 
     def learn(self, played: Played) -> tuple[dict[str, float | Tensor], int]:
         metrics = episode_metrics(played.results, slice(None), "dagger")
         metrics["beta"] = self.beta()
         x = torch.cat([n[0] for n in self._new])
         y = torch.cat([n[1] for n in self._new])
-        wins = [n[2] for n in self._new if n[2] is not None]
-        metrics["teacher_wins"] = (float(torch.cat(wins).float().mean()) if wins else math.nan)
+        for name, i in (("teacher_wins", 2), ("student_wins", 3)):
+            won = [n[i] for n in self._new if n[i] is not None]
+            metrics[name] = float(torch.cat(won).float().mean()) if won else math.nan
         with torch.no_grad():
             logits = self.plan.masked(self.actor.logits(x[None])[0], x)
             chosen, valid = logits.argmax(-1), _labelled(logits, y)
