@@ -137,8 +137,11 @@ class Assign(Scripted):
                  idle: str = "chase", guard_radius: float = 20.0,
                  avoid_dist: float = 6.0, avoid_horizon: float = 1.0, avoid_gain: float = 3.0,
                  plan_coast_iters: int = 0, leg_iters: int = 2, max_chain: int | None = None,
-                 max_plans: int = 20000):
+                 max_plans: int = 20000, controller_only: bool = False):
+        """``controller_only``: no plans are enumerated (any team sizes); only ``fly``
+        works, the controller of a plan-level action."""
         super().__init__(scene_cfg)
+        self.controller_only = bool(controller_only)
         self.plan_coast_iters = int(plan_coast_iters)
         self.leg_iters = int(leg_iters)
         if guidance not in ("zem", "pursuit"):
@@ -170,6 +173,19 @@ class Assign(Scripted):
         self.avoid_horizon = avoid_horizon
         self.avoid_gain = avoid_gain
         nd, m = self.nd, self.m
+        if self.controller_only:  # fly alone: tables of one empty plan
+            self._levels, self._plan_seq, self._n_seq = [None], [[0] * nd], 1
+        else:
+            self._enumerate(nd, m, max_chain, max_plans)
+        self._cache: dict = {}
+        self._memory = None  # (seeds, step, targets) of the last call, for hysteresis
+        self.last_worst_slack = None  # diagnostics: the flown plan's predicted worst slack
+        self.last_hold_radius = None  # diagnostics: the flown first legs' hold radii
+
+
+    def _enumerate(self, nd: int, m: int, max_chain: int | None, max_plans: int) -> None:
+        """The plans: every ordered split of the intruders into chains (module docstring)."""
+        scene_cfg = self.cfg
         # Every defender's chain holds at least one intruder (when there are enough): a
         # defender is idle only once its chain's intruders are all done.
         min_part = 1 if m >= nd else 0
@@ -188,10 +204,6 @@ class Assign(Scripted):
         self._levels = levels
         self._plan_seq = [[index[p[d]] for d in range(nd)] for p in plans]  # (P, nd)
         self._n_seq = len(elems)
-        self._cache: dict = {}
-        self._memory = None  # (seeds, step, targets) of the last call, for hysteresis
-        self.last_worst_slack = None  # diagnostics: the flown plan's predicted worst slack
-        self.last_hold_radius = None  # diagnostics: the flown first legs' hold radii
 
     def _tables(self, device, dtype):
         key = (device, dtype)
@@ -393,6 +405,8 @@ class Assign(Scripted):
         Re-planned every step; the previous step's targets (for ``keep_bonus``) are
         recalled per episode by its seed, so a batch that drops finished episodes, or plays
         them in another order, flies the same."""
+        if self.controller_only:
+            raise ValueError("assign: a controller-only assign flies given choices only")
         cfg = self.cfg
         vm, am = cfg.def_v_max, cfg.def_a_max
         dp, dv, dalive, ip, iv, irun = self._split(state)

@@ -66,13 +66,14 @@ class PlanCommands:
         ``net.action: accel``."""
         if cfg.net.action != "plan":
             return None
-        from .scripted import scripted_for
+        from .settings import load_settings
 
-        try:
-            assign = scripted_for("assign", cfg)
-            variants = (scripted_for("lookahead", cfg).variants
-                        if cfg.net.plan_modes == "lookahead" else [assign])
-        except (KeyError, ValueError) as exc:
+        settings = load_settings(cfg)
+        chosen = ([{**settings["assign"], **v} for v in settings["lookahead"]["variants"]]
+                  if cfg.net.plan_modes == "lookahead" else [settings["assign"]])
+        try:  # controllers only: no plans, so any team sizes
+            variants = [Assign(cfg.scene, **v, controller_only=True) for v in chosen]
+        except (TypeError, ValueError) as exc:
             raise ConfigError(str(exc).strip("'\"")) from None
         keys, radii, of_variant = [], [], []
         for v in variants:

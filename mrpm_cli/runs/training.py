@@ -27,6 +27,7 @@ from ..learners.trainer import Trainer
 from ..policies.features import ObservationFeatures
 from ..policies.networks import TeamActors, resize_teams, team_policy
 from ..policies.plan import PlanCommands
+from ..policies.settings import settings_path
 from ..progress import bars_enabled, progress_bar, stderr
 from ..stopping import Stopped, deferred_stop
 from .checkpoint import (CheckpointError, checkpoint_generation, list_checkpoints,
@@ -261,6 +262,9 @@ def best_team_actors(run_dir: Path, device: torch.device, overrides=(),
         if (n_def, n_int) != (cfg.scene.n_def, cfg.scene.n_int) and cfg.net.encoder != "entity":
             raise ConfigError(f"{run_dir} was trained on {cfg.scene.case} with net.encoder "
                               f"{cfg.net.encoder}: only an entity encoder plays another case")
+        if cfg.net.action == "plan" and not cfg.scripted.settings:
+            # a plan-level team keeps the controllers (modes) it was trained with
+            cfg = replace(cfg, scripted=replace(cfg.scripted, settings=str(settings_path(cfg))))
         cfg = replace(cfg, scene=replace(cfg.scene, n_def=n_def, n_int=n_int))
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
