@@ -296,3 +296,26 @@ def test_the_students_simulated_wins_are_its_play_from_those_states():
     with pytest.raises(ConfigError, match="decision_every"):
         build_config("smoke", overrides=PLAN + ["dagger.student_first=true",
                                                 "net.decision_every=2"])
+
+
+def test_an_entity_plan_team_plays_other_cases_with_its_own_controllers(tmp_path, capsys):
+    """Trained on 2v3 (smoke), played on 3v5 and on 4v7 (where assign cannot enumerate its
+    plans): the modes are still 2v3's, flown by controller-only assigns."""
+    from mrpm_cli.runs.training import best_team_actors
+
+    run = tmp_path / "run"
+    args = ["train", "--preset", "smoke", "-g", "2", "-q", "--threads", "1", "--out", str(run)]
+    for s in PLAN + ["dagger.teacher=assign", "train.checkpoint_every=2", "net.encoder=entity",
+                     "net.plan_modes=lookahead"]:
+        args += ["--set", s]
+    assert main(args) == 0
+    _, trained = best_team_actors(run, torch.device("cpu"))
+    cfg, other = best_team_actors(run, torch.device("cpu"), case="4v7")
+    assert other.plan.modes == trained.plan.modes and len(trained.plan.modes) == 9
+    assert all(c.controller_only for c in other.plan.controllers)
+    assert cfg.scene.case == "4v7"
+    capsys.readouterr()
+    assert main(["evaluate", str(run), "--case", "4v7", "-n", "8", "-q", "--out",
+                 str(tmp_path / "e")]) == 0
+    with pytest.raises(ValueError, match="controller-only"):
+        other.plan.controller.decide(MRPE(cfg.scene).reset(rng.train_seeds(0, 0, 2))[0])
