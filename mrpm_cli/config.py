@@ -314,6 +314,9 @@ class DAggerConfig:
     # the student's own choice is the label of every state from which the student, played
     # forward in simulation, wins; the teacher labels only the states it loses from
     student_first: bool = False
+    # what a state's label is: lookahead's first winning variant's decision ("first"), or
+    # every winning variant's ("winners"; the loss: the joint likelihood of any of them)
+    labels: str = "first"
 
     def validate(self) -> None:
         _require(self.teacher in ("lookahead", "assign"),
@@ -325,6 +328,10 @@ class DAggerConfig:
         _require(0 <= self.beta <= 1 and 0 <= self.beta_decay <= 1,
                  "dagger.beta and dagger.beta_decay must be in [0, 1]")
         _require(self.lr > 0, "dagger.lr must be positive")
+        _require(self.labels in ("first", "winners"),
+                 f"dagger.labels must be 'first' or 'winners', not {echo(repr(self.labels))}")
+        _require(self.labels == "first" or self.teacher == "lookahead",
+                 "dagger.labels winners needs dagger.teacher lookahead")
 
 
 @dataclass(frozen=True)

@@ -319,3 +319,61 @@ def test_an_entity_plan_team_plays_other_cases_with_its_own_controllers(tmp_path
                  str(tmp_path / "e")]) == 0
     with pytest.raises(ValueError, match="controller-only"):
         other.plan.controller.decide(MRPE(cfg.scene).reset(rng.train_seeds(0, 0, 2))[0])
+
+
+def test_the_any_winner_loss_by_hand():
+    """Defender 0's logits (0, 0): p = (1/2, 1/2); defender 1's (0, ln 3): p = (1/4, 3/4).
+    Winners (0, 1) and (1, 1): each joint 1/2 * 3/4 = 3/8, either 3/4 -> loss -ln(3/4);
+    only the first: -ln(3/8); a dead defender (-1) leaves its factor out."""
+    import math
+
+    from mrpm_cli.learners.methods.dagger import _any_winner_loss
+
+    logits = torch.tensor([[[0.0, 0.0], [0.0, math.log(3.0)]]])
+    both = torch.tensor([[[0, 1], [1, 1]]])
+    assert math.isclose(float(_any_winner_loss(logits, both)), -math.log(3 / 4), rel_tol=1e-6)
+    first = torch.tensor([[[0, 1], [-1, -1]]])
+    assert math.isclose(float(_any_winner_loss(logits, first)), -math.log(3 / 8), rel_tol=1e-6)
+    dead = torch.tensor([[[0, -1], [-1, -1]]])
+    assert math.isclose(float(_any_winner_loss(logits, dead)), math.log(2), rel_tol=1e-6)
+    assert _any_winner_loss(logits, torch.full((1, 2, 2), -1)) is None
+
+
+def test_lookaheads_winners_hold_its_first_winner():
+    """Every variant played at once: the first that wins is the one ``label`` chooses, and
+    its decision is ``label``'s."""
+    cfg = build_config("2v3", overrides=["train.method=dagger", "net.action=plan"])
+    from mrpm_cli.evaluation import scripted_policy
+
+    look, asg = scripted_policy("lookahead", cfg), scripted_policy("assign", cfg)
+    env = MRPE(cfg.scene)
+    state, obs = env.reset(rng.train_seeds(3, 0, 24))
+    for _ in range(40):
+        state, obs, _ = env.step(state, asg(state, obs))
+    state = select_episodes(state, (~state.ended).nonzero()[:, 0])
+    won, target, hold = look.winners(state)
+    label = look.label(state)
+    assert won.shape == (len(look.settings), state.seeds.shape[0])
+    assert torch.equal(won.any(0), label.wins)
+    first = torch.where(won.any(0), won.to(torch.int8).argmax(0), torch.zeros_like(label.variant))
+    assert torch.equal(first, label.variant)
+    rows = torch.arange(state.seeds.shape[0])
+    assert torch.equal(target[first, rows], label.decision.target)
+    assert torch.equal(hold[first, rows], label.decision.hold_radius)
+
+
+def test_dagger_with_every_winner_trains_and_resumes_as_one_go():
+    cfg = build_config("smoke", overrides=PLAN + ["dagger.labels=winners", "train.test_every=2",
+                                                  "dagger.label_every=75",
+                                                  "net.plan_modes=lookahead"])
+    trainer = Trainer(cfg, torch.device("cpu"))
+    first = trainer.step()
+    state = trainer.state_dict()
+    second = trainer.step()
+    assert first["labels"] > 0 and 0 <= second["label_accuracy"] <= 1 and second["loss"] > 0
+    assert trainer.learner.y.shape[1:] == (5, 2)
+    resumed = Trainer(cfg, torch.device("cpu"))
+    resumed.load_state_dict(state)
+    assert _same(resumed.step(), second)
+    with pytest.raises(ConfigError, match="winners"):
+        build_config("smoke", overrides=PLAN + ["dagger.labels=winners", "dagger.teacher=assign"])

@@ -75,7 +75,11 @@ class DAggerLearner:
         self.env = MRPE(cfg.scene, device)  # the student's simulations (student_first)
         n_def = cfg.scene.n_def
         self.x = torch.zeros(self.d.dataset, n_def, features.out_dim, device=device)
-        self.y = torch.full((self.d.dataset, n_def), -1, dtype=torch.long, device=device)
+        # labels: a class per defender, or with dagger.labels winners one per variant and
+        # defender, -1 in the rows of variants that do not win (and for dead defenders)
+        self.n_variants = len(self.teacher.settings) if self.d.labels == "winners" else 0
+        shape = (self.d.dataset, self.n_variants, n_def) if self.n_variants else (self.d.dataset, n_def)
+        self.y = torch.full(shape, -1, dtype=torch.long, device=device)
         self.count = 0  # labelled states ever added (the dataset is a ring of the newest)
         self.generation = 0
         self._flown: tuple[Tensor, Tensor] | None = None  # (seeds, flown by assign) this generation
@@ -118,28 +122,47 @@ class DAggerLearner:
             return
         part = state if rows.shape[0] == state.seeds.shape[0] else select_episodes(state, rows)
         o, xr = obs[rows], x[rows]
-        y = torch.full((rows.shape[0], self.features.n_def), -1, dtype=torch.long,
+        y = torch.full((rows.shape[0],) + self.y.shape[1:], -1, dtype=torch.long,
                        device=x.device)
         mine = torch.zeros(rows.shape[0], dtype=torch.bool, device=x.device)
         student_won = None
         if self.d.student_first:
             mine = student_won = self._student_wins(part, o)
             with torch.no_grad():
-                y[mine] = self.plan.masked(self.actor.logits(xr[mine][None])[0], xr[mine]).argmax(-1)
+                own = self.plan.masked(self.actor.logits(xr[mine][None])[0], xr[mine]).argmax(-1)
+            if self.n_variants:
+                y[mine, 0] = own
+            else:
+                y[mine] = own
         wins = None
         if bool((~mine).any()):
             taught = (~mine).nonzero()[:, 0]
             sub = part if taught.shape[0] == rows.shape[0] else select_episodes(part, taught)
-            variant = None
-            if isinstance(self.teacher, Lookahead):
-                label = self.teacher.label(sub)
-                decision, wins, variant = label.decision, label.wins, label.variant
+            if self.n_variants:
+                y[taught], wins = self._winners(sub, o[taught])
             else:
-                decision = self.teacher.decide(sub)
-            y[taught] = self.plan.classes(decision.target, decision.hold_radius, o[taught],
-                                          variant)
-        y = torch.where(part.running[:, :self.features.n_def], y, torch.full_like(y, -1))
+                variant = None
+                if isinstance(self.teacher, Lookahead):
+                    label = self.teacher.label(sub)
+                    decision, wins, variant = label.decision, label.wins, label.variant
+                else:
+                    decision = self.teacher.decide(sub)
+                y[taught] = self.plan.classes(decision.target, decision.hold_radius,
+                                              o[taught], variant)
+        alive = part.running[:, :self.features.n_def]
+        y = torch.where(alive[:, None] if self.n_variants else alive, y, torch.full_like(y, -1))
         self._new.append((xr, y, wins, student_won))
+
+    def _winners(self, state, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """Every winning variant's classes at these states (B, V, n_def), -1 in the rows of
+        the variants that lose (where none wins: the first variant's), and whether any wins."""
+        won, target, hold = self.teacher.winners(state)
+        rows = torch.arange(state.seeds.shape[0], device=obs.device)
+        y = torch.stack([self.plan.classes(target[v], hold[v], obs, torch.full_like(rows, v))
+                         for v in range(won.shape[0])], 1)
+        keep = won.T.clone()
+        keep[:, 0] |= ~won.any(0)
+        return torch.where(keep[..., None], y, torch.full_like(y, -1)), won.any(0)
 
     def _student_wins(self, state, obs: Tensor) -> Tensor:
         """Whether the student, played greedily from these states to the end in simulation
@@ -162,9 +185,15 @@ class DAggerLearner:
             metrics[name] = float(torch.cat(won).float().mean()) if won else math.nan
         with torch.no_grad():
             logits = self.plan.masked(self.actor.logits(x[None])[0], x)
-            chosen, valid = logits.argmax(-1), _labelled(logits, y)
-        metrics["label_accuracy"] = (float((chosen == y)[valid].float().mean())
-                                     if bool(valid.any()) else math.nan)
+            chosen = logits.argmax(-1)
+            if self.n_variants:  # the share of states whose choice is a winner's, whole
+                match = ((chosen[:, None] == y) | (y < 0)).all(-1) & (y >= 0).any(-1)
+                valid = (y >= 0).any(-1).any(-1)
+                hit = match.any(-1)[valid]
+            else:
+                valid = _labelled(logits, y)
+                hit = (chosen == y)[valid]
+        metrics["label_accuracy"] = float(hit.float().mean()) if bool(valid.any()) else math.nan
         self._store(x, y)
         losses = [self._update() for _ in range(self.d.updates if self.count else 0)]
         losses = [v for v in losses if v is not None]
@@ -188,10 +217,15 @@ class DAggerLearner:
         idx = torch.randint(held, (self.d.batch_size,), generator=self.generator).to(self.device)
         xb, yb = self.x[idx], self.y[idx]
         logits = self.plan.masked(self.actor.logits(xb[None])[0], xb)  # (b, n_def, C)
-        valid = _labelled(logits, yb)
-        if not bool(valid.any()):
-            return None
-        loss = F.cross_entropy(logits[valid], yb[valid])
+        if self.n_variants:
+            loss = _any_winner_loss(logits, yb)
+            if loss is None:
+                return None
+        else:
+            valid = _labelled(logits, yb)
+            if not bool(valid.any()):
+                return None
+            loss = F.cross_entropy(logits[valid], yb[valid])
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()
@@ -215,6 +249,21 @@ class DAggerLearner:
         self.x[:held], self.y[:held] = state["dagger_x"], state["dagger_y"]
         self.count, self.generation = int(state["dagger_count"]), int(state["dagger_generation"])
 
+
+
+def _any_winner_loss(masked_logits: Tensor, y: Tensor) -> Tensor | None:
+    """-log of the probability that the team's choice is one of the winning variants'
+    (y (b, V, n_def), -1: not a winner / dead defender): per state the log-sum-exp over
+    its winners of the defenders' summed log-probabilities, meaned over the states that
+    have a winner; None if none has."""
+    logp = F.log_softmax(masked_logits, -1)  # (b, n_def, C)
+    lp = logp[:, None].expand(-1, y.shape[1], -1, -1).gather(-1, y.clamp(min=0)[..., None])[..., 0]
+    joint = torch.where(y >= 0, lp, torch.zeros_like(lp)).sum(-1)  # (b, V)
+    ok = (y >= 0).any(-1) & joint.isfinite()
+    has = ok.any(-1)
+    if not bool(has.any()):
+        return None
+    return -torch.logsumexp(joint.masked_fill(~ok, -torch.inf), -1)[has].mean()
 
 
 def _labelled(masked_logits: Tensor, y: Tensor) -> Tensor:
