@@ -108,7 +108,7 @@ def test_killed_sweep_resumes(tmp_path):
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     first = out / "runs" / "2v3-mrpm-u-s0" / "result.json"
-    deadline = time.time() + 300
+    deadline = time.time() + 900  # a guard against a hang, not a timing: slow under load
     while not first.exists() and proc.poll() is None and time.time() < deadline:
         time.sleep(0.2)
     killed = proc.poll() is None
@@ -117,7 +117,7 @@ def test_killed_sweep_resumes(tmp_path):
     proc.wait()
     assert first.exists()
     stamp = first.stat().st_mtime_ns
-    done = subprocess.run(args + ["--json"], capture_output=True, text=True, timeout=300)
+    done = subprocess.run(args + ["--json"], capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr
     assert first.stat().st_mtime_ns == stamp
     summary = json.loads(done.stdout)
