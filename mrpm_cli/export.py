@@ -13,7 +13,8 @@ frame, the scene constants they are scaled by, and the run it came from.
 Before the file is renamed into place (``paths.atomic_write``), the exported team plays
 states recorded from an evaluate-style rollout of the run (its x*, noise-free, on
 evaluation episodes) against the run's own policy: TorchScript must give the same actions
-bit for bit, onnxruntime within ``onnx_tolerance`` (1e-5; with velocity commands times their gain).
+bit for bit, onnxruntime within ``ONNX_TOLERANCE`` (1e-5), the ops whose kernels round otherwise
+in onnxruntime written as torch computes them (``onnx_kernels.py``).
 """
 
 from __future__ import annotations
@@ -33,10 +34,8 @@ from .paths import atomic_write, check_path
 
 FORMATS = ("torchscript", "onnx")
 META_KEY = "mrpm"  # ONNX metadata key; TorchScript: the extra file mrpm.json
-# onnxruntime's float32 kernels round otherwise than torch's: the actors' own outputs agree
-# within 1e-5 (measured 1.5e-6 on the 3v5 run); with net.velocity_commands the velocity
-# control multiplies the difference by its gain v_max,def / (dt a_max,def) (30 in the 3v5
-# preset: 2.3e-5 on the 3v5 run's actions), so the tolerance on actions is 1e-5 times it
+# on actions in [0, 1]; what is left is the matrix products' summation order (measured
+# 1.0e-6 on the committed 2v3 run, 5.4e-6 on the 3v5 run, docs/journal.md)
 ONNX_TOLERANCE = 1e-5
 CHECK_STATES = 1000
 
@@ -178,9 +177,10 @@ def export_team(run_dir: Path, fmt: str, out: Path, case: str | None = None,
     meta = metadata(cfg, shown_path(run_dir), best.get("generation"))
     text = json.dumps(meta, indent=1)
     traced = _trace(module, obs)
-    with atomic_write(out, "--out") as tmp:
+    with atomic_write(out, "the exported team") as tmp:
         if fmt == "torchscript":
-            torch.jit.save(traced, str(tmp), _extra_files={f"{META_KEY}.json": text})
+            with open(tmp, "wb") as f:  # a failing write keeps its OS reason
+                torch.jit.save(traced, f, _extra_files={f"{META_KEY}.json": text})
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # torch.jit's deprecation note
                 loaded = torch.jit.load(str(tmp))
@@ -191,13 +191,13 @@ def export_team(run_dir: Path, fmt: str, out: Path, case: str | None = None,
                 raise CheckFailed(f"the TorchScript file's actions differ from the run's by "
                                   f"up to {diff:.3g}")
         else:
-            diff = _write_onnx(module, obs, tmp, text, expected, onnx_tolerance(cfg))
+            diff = _write_onnx(module, obs, tmp, text, expected)
     return {"run": shown_path(run_dir), "format": fmt, "out": shown_path(out),
             "case": cfg.scene.case, "encoder": cfg.net.encoder,
             "inputs": {"obs": meta["inputs"]["obs"]["shape"]},
             "outputs": {"actions": meta["outputs"]["actions"]["shape"]},
             "check": {"states": int(obs.shape[0]), "max_abs_diff": diff,
-                      "tolerance": 0.0 if fmt == "torchscript" else onnx_tolerance(cfg)}}
+                      "tolerance": 0.0 if fmt == "torchscript" else ONNX_TOLERANCE}}
 
 
 @contextmanager
@@ -218,17 +218,12 @@ def _quiet_exporter():
         log.setLevel(level)
 
 
-def onnx_tolerance(cfg: Config) -> float:
-    """The largest difference allowed between onnxruntime's and the run's actions."""
-    s = cfg.scene
-    gain = s.def_v_max / (s.dt * s.def_a_max) if cfg.net.velocity_commands else 1.0
-    return ONNX_TOLERANCE * max(1.0, gain)
-
-
 def _write_onnx(module: nn.Module, obs: torch.Tensor, tmp: Path, text: str,
-                expected: torch.Tensor, tolerance: float) -> float:
+                expected: torch.Tensor) -> float:
     import onnx
     import onnxruntime
+
+    from .onnx_kernels import TRANSLATIONS
 
     # torch.export's exporter: the TorchScript-based one loses the input transform's writes
     # into views of its output (actions off by up to 1 on the 2v3 and 3v5 runs)
@@ -237,7 +232,7 @@ def _write_onnx(module: nn.Module, obs: torch.Tensor, tmp: Path, text: str,
         program = torch.onnx.export(
             module, (obs,), dynamo=True, input_names=["obs"], output_names=["actions"],
             dynamic_shapes={"obs": {0: torch.export.Dim("batch", min=1)}}, verbose=False,
-            optimize=False)
+            optimize=False, custom_translation_table=TRANSLATIONS)
     model = program.model_proto
     model.doc_string = "mrpm defender team: see the metadata entry 'mrpm'"
     entry = model.metadata_props.add()
@@ -248,7 +243,7 @@ def _write_onnx(module: nn.Module, obs: torch.Tensor, tmp: Path, text: str,
     session = onnxruntime.InferenceSession(str(tmp), options, providers=["CPUExecutionProvider"])
     got = torch.from_numpy(session.run(["actions"], {"obs": obs.numpy()})[0])
     diff = float((got - expected).abs().max())
-    if not diff <= tolerance:
+    if not diff <= ONNX_TOLERANCE:
         raise CheckFailed(f"onnxruntime's actions differ from the run's by up to {diff:.3g} "
-                          f"(more than {tolerance:g})")
+                          f"(more than {ONNX_TOLERANCE:g})")
     return diff

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from mrpm_cli.cli.app import main
-from mrpm_cli.export import CHECK_STATES, onnx_tolerance, recorded_states
+from mrpm_cli.export import CHECK_STATES, ONNX_TOLERANCE, recorded_states
 from mrpm_cli.runs.training import best_team_policy
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -55,17 +55,17 @@ def test_torchscript_gives_the_runs_actions_exactly(name, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name", ["2v3", pytest.param("3v5", marks=pytest.mark.slow)])
-def test_onnx_gives_the_runs_actions_within_tolerance(name, tmp_path, capsys):
+def test_onnx_gives_the_runs_actions_within_1e_5(name, tmp_path, capsys):
     onnx = pytest.importorskip("onnx")
     ort = pytest.importorskip("onnxruntime")
     out = tmp_path / "team.onnx"
     summary = _export(RUNS[name], "onnx", out, capsys)
     cfg, obs, expected = _states_and_actions(RUNS[name])
-    assert onnx_tolerance(cfg) == pytest.approx(1e-5 if name == "2v3" else 3e-4)  # 3v5: gain 30
-    session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    assert ONNX_TOLERANCE == 1e-5  # the issue's, on actions in [0, 1], velocity commands too
+    session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])  # optimised
     got = torch.from_numpy(session.run(["actions"], {"obs": obs.numpy()})[0])
-    assert (got - expected).abs().max() <= onnx_tolerance(cfg)
-    assert summary["check"]["max_abs_diff"] <= onnx_tolerance(cfg)
+    assert (got - expected).abs().max() <= ONNX_TOLERANCE
+    assert summary["check"]["max_abs_diff"] <= ONNX_TOLERANCE
     meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
     assert json.loads(meta["mrpm"])["case"] == name
 
@@ -98,3 +98,47 @@ def test_onnx_without_its_extra_is_one_line(tmp_path, capsys, monkeypatch):
     assert capsys.readouterr().err == ("mrpm: error: --format onnx needs onnx, onnxscript and "
                                        "onnxruntime: pip install 'mrpm[onnx]'\n")
     assert not out.exists()
+
+
+def _through_onnxruntime(fn, *args, mrpm_kernels=True):
+    """``fn`` on float32 tensors, exported (with mrpm's translations) and run by onnxruntime."""
+    ort = pytest.importorskip("onnxruntime")
+    from mrpm_cli.onnx_kernels import TRANSLATIONS
+
+    class Module(torch.nn.Module):
+        def forward(self, *xs):
+            return fn(*xs)
+
+    program = torch.onnx.export(Module().eval(), args, dynamo=True, optimize=False, verbose=False,
+                                custom_translation_table=TRANSLATIONS if mrpm_kernels else None)
+    session = ort.InferenceSession(program.model_proto.SerializeToString(),
+                                   providers=["CPUExecutionProvider"])
+    names = [i.name for i in session.get_inputs()]
+    return torch.from_numpy(session.run(None, dict(zip(names, (a.numpy() for a in args))))[0])
+
+
+def test_onnx_sigmoid_and_hypot_round_as_torch_does():
+    """2^16 values (a multiple of torch's vector width: no value in its scalar tail): the
+    exported sigmoid and hypot give torch's float32 results bit for bit, where
+    onnxruntime's own Sigmoid does not."""
+    pytest.importorskip("onnxscript")
+    g = torch.Generator().manual_seed(0)
+    edges = torch.tensor([0.0, -0.0, 1e-30, -1e-30, 50.0, -50.0, 90.0, -90.0, 104.5, -104.5,
+                          200.0, -200.0, float("inf"), -float("inf")])
+    x = torch.cat([edges, (torch.rand(2 ** 16 - len(edges), generator=g) - 0.5) * 40])
+    assert torch.equal(_through_onnxruntime(torch.sigmoid, x), torch.sigmoid(x))
+    assert not torch.equal(_through_onnxruntime(torch.sigmoid, x, mrpm_kernels=False),
+                           torch.sigmoid(x))
+    a, b = torch.randn(2, 2 ** 16, generator=g) * 10
+    a[:4] = torch.tensor([0.0, 3.0, 1e-30, 1e30])
+    b[:4] = torch.tensor([0.0, 4.0, 1e-30, 1e30])
+    assert torch.equal(_through_onnxruntime(torch.hypot, a, b), torch.hypot(a, b))
+
+
+def test_a_failed_write_of_the_exported_team_is_one_line_exit_1(tmp_path, capsys, full_disk):
+    full_disk("team.pt")
+    out = tmp_path / "team.pt"
+    assert main(["export", str(RUNS["2v3"]), "--out", str(out)]) == 1
+    assert capsys.readouterr().err == (f"mrpm: error: cannot write the exported team {out}: "
+                                       f"No space left on device (ENOSPC)\n")
+    assert list(tmp_path.iterdir()) == []

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import pytest
 
-from mrpm_cli import paths
 from mrpm_cli.cli.app import main
 from mrpm_cli.runs.checkpoint import checkpoint_generation, list_checkpoints
 from mrpm_cli.runs.h5 import read_table
@@ -127,26 +126,6 @@ def test_readers_read_a_run_while_it_trains(tmp_path, capsys):
 
 
 # ------------------------------------------------------------ a failed write: one line
-
-@pytest.fixture
-def full_disk(monkeypatch):
-    """``full_disk(name)``: from now on every write of a file named ``name`` (or starting
-    with it) fails with the kernel's ENOSPC: its temporary file is a link to /dev/full."""
-    if not os.path.exists("/dev/full"):
-        pytest.skip("needs /dev/full")
-    made = paths.temporary_name
-
-    def arm(prefix):
-        def temporary(path):
-            tmp = made(path)
-            if path.name.startswith(prefix):
-                tmp.parent.mkdir(parents=True, exist_ok=True)
-                tmp.symlink_to("/dev/full")
-            return tmp
-
-        monkeypatch.setattr(paths, "temporary_name", temporary)
-    return arm
-
 
 @pytest.mark.parametrize("target, what, intact", [("metrics.h5", "the metrics", 2),
                                                   ("gen-", "the checkpoint", 2),
