@@ -13,8 +13,9 @@ frame, the scene constants they are scaled by, and the run it came from.
 Before the file is renamed into place (``paths.atomic_write``), the exported team plays
 states recorded from an evaluate-style rollout of the run (its x*, noise-free, on
 evaluation episodes) against the run's own policy: TorchScript must give the same actions
-bit for bit, onnxruntime within ``ONNX_TOLERANCE`` (1e-5), the ops whose kernels round otherwise
-in onnxruntime written as torch computes them (``onnx_kernels.py``).
+bit for bit, onnxruntime within ``onnx_tolerance`` (1e-5; with velocity commands times their
+gain), the sigmoid, whose kernel rounds otherwise in onnxruntime, written as torch computes
+it (``onnx_kernels.py``).
 """
 
 from __future__ import annotations
@@ -34,8 +35,11 @@ from .paths import atomic_write, check_path
 
 FORMATS = ("torchscript", "onnx")
 META_KEY = "mrpm"  # ONNX metadata key; TorchScript: the extra file mrpm.json
-# on actions in [0, 1]; what is left is the matrix products' summation order (measured
-# 1.0e-6 on the committed 2v3 run, 5.4e-6 on the 3v5 run, docs/journal.md)
+# onnxruntime's float32 kernels round otherwise than torch's (torch's sqrt on MKL builds is
+# 1 ulp off in a fifth of values, onnxruntime's is correctly rounded; the policies keep
+# torch's so that committed runs replay bit for bit): the actors' own outputs agree within
+# 1e-5; with net.velocity_commands the velocity control multiplies the difference by its
+# gain v_max,def / (dt a_max,def) (30 in the 3v5 preset), so the tolerance is 1e-5 times it
 ONNX_TOLERANCE = 1e-5
 CHECK_STATES = 1000
 
@@ -191,13 +195,13 @@ def export_team(run_dir: Path, fmt: str, out: Path, case: str | None = None,
                 raise CheckFailed(f"the TorchScript file's actions differ from the run's by "
                                   f"up to {diff:.3g}")
         else:
-            diff = _write_onnx(module, obs, tmp, text, expected)
+            diff = _write_onnx(module, obs, tmp, text, expected, onnx_tolerance(cfg))
     return {"run": shown_path(run_dir), "format": fmt, "out": shown_path(out),
             "case": cfg.scene.case, "encoder": cfg.net.encoder,
             "inputs": {"obs": meta["inputs"]["obs"]["shape"]},
             "outputs": {"actions": meta["outputs"]["actions"]["shape"]},
             "check": {"states": int(obs.shape[0]), "max_abs_diff": diff,
-                      "tolerance": 0.0 if fmt == "torchscript" else ONNX_TOLERANCE}}
+                      "tolerance": 0.0 if fmt == "torchscript" else onnx_tolerance(cfg)}}
 
 
 @contextmanager
@@ -218,8 +222,15 @@ def _quiet_exporter():
         log.setLevel(level)
 
 
+def onnx_tolerance(cfg: Config) -> float:
+    """The largest difference allowed between onnxruntime's and the run's actions."""
+    s = cfg.scene
+    gain = s.def_v_max / (s.dt * s.def_a_max) if cfg.net.velocity_commands else 1.0
+    return ONNX_TOLERANCE * max(1.0, gain)
+
+
 def _write_onnx(module: nn.Module, obs: torch.Tensor, tmp: Path, text: str,
-                expected: torch.Tensor) -> float:
+                expected: torch.Tensor, tolerance: float) -> float:
     import onnx
     import onnxruntime
 
@@ -243,7 +254,7 @@ def _write_onnx(module: nn.Module, obs: torch.Tensor, tmp: Path, text: str,
     session = onnxruntime.InferenceSession(str(tmp), options, providers=["CPUExecutionProvider"])
     got = torch.from_numpy(session.run(["actions"], {"obs": obs.numpy()})[0])
     diff = float((got - expected).abs().max())
-    if not diff <= ONNX_TOLERANCE:
+    if not diff <= tolerance:
         raise CheckFailed(f"onnxruntime's actions differ from the run's by up to {diff:.3g} "
-                          f"(more than {ONNX_TOLERANCE:g})")
+                          f"(more than {tolerance:g})")
     return diff

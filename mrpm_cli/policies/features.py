@@ -164,9 +164,7 @@ class ObservationFeatures(nn.Module):
         now = x[1, self.n_def:]  # (n_int, 5, R)
         nearest = first_argmin(key, 0)  # (R,)
         rel = now[:, :2].gather(0, nearest[None, None].expand(1, 2, -1))[0]  # (2, R)
-        # hypot, correctly rounded (torch.sqrt of MKL builds is not), so that an exported
-        # team computes the same inputs (onnx_kernels.py)
-        norm = torch.hypot(rel[0], rel[1])
+        norm = torch.sqrt(rel[0] * rel[0] + rel[1] * rel[1])
         found = key.gather(0, nearest[None])[0].isfinite() & (norm > 0)
         inv = torch.where(found, 1.0 / norm.clamp_min(1e-12), torch.zeros_like(norm))
         axis = torch.stack([torch.where(found, rel[0] * inv, torch.ones_like(norm)), rel[1] * inv])
@@ -229,7 +227,7 @@ class ObservationFeatures(nn.Module):
         at = self.obs_dim
         if self.polar_inputs:
             rel = blocks[:, 1:, :2]  # (2, N-1, 2, R), already turned and scaled
-            dist = torch.hypot(rel[:, :, 0], rel[:, :, 1])  # as the frame's norm
+            dist = torch.sqrt(rel[:, :, 0] * rel[:, :, 0] + rel[:, :, 1] * rel[:, :, 1])
             inv = torch.where(dist > 0, 1.0 / dist.clamp_min(1e-12), torch.zeros_like(dist))
             polar = out[at:at + 2 * (self.n_agents - 1) * POLAR].view(2, self.n_agents - 1, POLAR, R)
             polar[:, :, 0] = dist

@@ -77,7 +77,7 @@ def clipped_command(actions: Tensor) -> Tensor:
 
 def _clip_unit(v: Tensor) -> Tensor:
     """Vectors (..., 2) scaled down to norm 1 where they are longer."""
-    norm = torch.hypot(v[..., 0], v[..., 1]).unsqueeze(-1)  # correctly rounded: features.py
+    norm = v.norm(dim=-1, keepdim=True)
     return v / torch.where(norm > 1, norm, torch.ones_like(norm))
 
 
