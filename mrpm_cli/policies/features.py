@@ -190,17 +190,17 @@ class ObservationFeatures(nn.Module):
         and the result is moved back once."""
         if self.is_identity:
             return obs, None
-        lead = obs.shape[:-1]
-        R = math.prod(lead)
-        x = obs.detach().reshape(R, self.obs_dim).T.reshape(2, self.n_agents, BLOCK, R)
+        rows = _Rows(obs)
+        R = rows.count
+        x = rows.batch_last(obs.detach()).reshape(2, self.n_agents, BLOCK, R)
         key = _intruder_key(x[1, self.n_def:])  # (n_int, R), for the frame and the order
         if frame is None and self.ego_frame:
             fr = self._frame_bl(x, key)
-            frame = fr.T.reshape(*lead, -1)
+            frame = rows.batch_first(fr)
             if frame_only:
                 return obs, frame
         elif frame is not None:
-            fr = frame.reshape(R, -1).T  # (2 or 4, R)
+            fr = rows.batch_last(frame)  # (2 or 4, R)
         fx, fy = (fr[0], fr[1]) if frame is not None else (None, None)
         out = torch.empty(self.flat_dim, R, dtype=obs.dtype, device=obs.device)
         blocks = out[:self.obs_dim].view(2, self.n_agents, BLOCK, R)
@@ -237,7 +237,7 @@ class ObservationFeatures(nn.Module):
             out[at:] = times.reshape(-1, R)
         if self.token_layout:
             out = self._as_tokens(out, times if self.intercept is not None else None)
-        return out.T.reshape(*lead, self.out_dim), frame
+        return rows.batch_first(out), frame
 
     def _as_tokens(self, out: Tensor, times: Tensor | None) -> Tensor:
         """Flat inputs, batch-last (flat_dim, R) -> the token layout (out_dim, R)."""
@@ -252,12 +252,11 @@ class ObservationFeatures(nn.Module):
         """Observations (..., obs_dim) -> the place of each intruder (..., n_int) among the
         intruder inputs: intruder j (the scene's index) is the ``[..., j]``-th intruder the
         networks see (the identity without ``sort_intruders``)."""
-        lead = obs.shape[:-1]
         if not (self.sort_intruders and self.n_int > 1):
-            return torch.arange(self.n_int, device=obs.device).expand(*lead, self.n_int)
-        R = math.prod(lead)
-        x = obs.detach().reshape(R, self.obs_dim).T.reshape(2, self.n_agents, BLOCK, R)
-        return self._ranks(_intruder_key(x[1, self.n_def:])).T.reshape(*lead, self.n_int)
+            return torch.arange(self.n_int, device=obs.device).expand(*obs.shape[:-1], self.n_int)
+        rows = _Rows(obs)
+        x = rows.batch_last(obs.detach()).reshape(2, self.n_agents, BLOCK, rows.count)
+        return rows.batch_first(self._ranks(_intruder_key(x[1, self.n_def:])))
 
     def intruder_running(self, x: Tensor) -> Tensor:
         """Network inputs (..., out_dim) -> whether the intruder at each input place runs
@@ -273,6 +272,32 @@ class ObservationFeatures(nn.Module):
         ties = (key[None, :] == key[:, None]) & torch.ones(
             self.n_int, self.n_int, dtype=torch.bool, device=key.device).tril(-1)[:, :, None]
         return (before | ties).sum(1)
+
+
+class _Rows:
+    """The rows (every axis but the last) of a (..., D) tensor, in the order in which its
+    storage holds them: the scene's observations are value-major views ((10N, n_def, B)
+    storage), whose rows ``batch_last`` then reads without a copy as (D, R) with every
+    value one contiguous slice; other tensors give their rows in index order. Computing
+    per row, the order changes no value."""
+
+    def __init__(self, like: Tensor) -> None:
+        last = like.dim() - 1
+        order = sorted(range(last), key=lambda d: -like.stride(d))  # rows, outermost first
+        if not (like.dim() > 1 and like.stride(last) >= max(like.stride()[:last])
+                and like.permute([last] + order).is_contiguous()):
+            order = list(range(last))
+        self.order, self.shape = order, like.shape[:-1]
+        self.inverse = [1 + order.index(d) for d in range(last)] + [0]
+        self.count = math.prod(self.shape)
+
+    def batch_last(self, t: Tensor) -> Tensor:
+        """A tensor (..., d) with these rows -> (d, R), rows in this order."""
+        return t.permute([t.dim() - 1] + self.order).reshape(t.shape[-1], self.count)
+
+    def batch_first(self, t: Tensor) -> Tensor:
+        """(d, R) in this order -> a (..., d) view."""
+        return t.reshape(t.shape[0], *(self.shape[d] for d in self.order)).permute(self.inverse)
 
 
 def _intruder_key(now: Tensor) -> Tensor:

@@ -6,9 +6,11 @@ semi-implicit Euler (Eq. 1), walls, collisions swept over the whole step, damage
 arrival. Episodes that have ended stay frozen while the rest of the batch plays on.
 
 Layout: every public tensor is ``(B, ...)``, but it is a view of batch-last storage
-(positions are stored ``(2, N, B)``, flags ``(N, B)``). On the CPU, torch's kernels over the
-scene's tiny agent axes run 10-30x faster with the batch innermost (benchmarks/scene.py);
-the kernels below work on the batch-last tensors (``_bl`` suffix), the views cost nothing.
+(positions are stored ``(2, N, B)``, flags ``(N, B)``, observations ``(10N, n_def, B)``:
+value-major, so that ``policies/features.py`` reads every value of every defender as one
+contiguous slice). On the CPU, torch's kernels over the scene's tiny agent axes run 10-30x
+faster with the batch innermost (benchmarks/scene.py); the kernels below work on the
+batch-last tensors (``_bl`` suffix), the views cost nothing.
 """
 
 from __future__ import annotations
@@ -64,7 +66,8 @@ def _bf(x: torch.Tensor) -> torch.Tensor:
 
 
 def _bf_vec(x: torch.Tensor) -> torch.Tensor:
-    """Component-first, batch-last vectors (2, N, B) -> a (B, N, 2) view."""
+    """Component-first, batch-last (C, K, B) -> a (B, K, C) view: vectors (2, N, B),
+    observations (10N, n_def, B)."""
     return x.permute(2, 1, 0)
 
 
@@ -118,8 +121,8 @@ class MRPE:
             ended=torch.zeros(b, dtype=torch.bool, device=dev),
             end_step=torch.full((b,), self.cfg.n_steps, dtype=torch.int64, device=dev),
             n_intercepts=_bf(counts), last_intercept=_bf(counts.clone()),
-            prev_features=_bf(feat), step=0)
-        return state, _bf(torch.cat([feat, feat], dim=1))
+            prev_features=_bf_vec(feat), step=0)
+        return state, _bf_vec(torch.cat([feat, feat]))
 
     def _spawn(self, seeds: torch.Tensor) -> torch.Tensor:
         """(B, N, 2): uniform distance and angle around rho_c; an agent within d_col of one
@@ -219,11 +222,12 @@ class MRPE:
         end_step = torch.where(ended_now, step, state.end_step)
 
         feat = self._features(pos, vel, running)
-        obs = _bf(torch.cat([state.prev_features.permute(1, 2, 0), feat], dim=1))
+        obs = _bf_vec(torch.cat([state.prev_features.permute(2, 1, 0), feat]))
         new = SceneState(seeds=state.seeds, pos=_bf_vec(pos), vel=_bf_vec(vel), running=_bf(running),
                          arrived=_bf(state.arrived.T | arrived), ended=state.ended | ended_now,
                          end_step=end_step, n_intercepts=_bf(n_intercepts),
-                         last_intercept=_bf(last_intercept), prev_features=_bf(feat), step=step)
+                         last_intercept=_bf(last_intercept), prev_features=_bf_vec(feat),
+                         step=step)
         events = StepEvents(active=~state.ended, def_alive=_bf(active[:nd]), nearest=_bf(nearest),
                             intercepted_by=_bf(intercepted_by), int_damaged=_bf(int_damaged),
                             arrived=_bf(arrived), def_damaged=_bf(def_damaged), ended=ended_now)
@@ -251,18 +255,19 @@ class MRPE:
     # ------------------------------------------------------------------ observation
     def _features(self, pos: torch.Tensor, vel: torch.Tensor, running: torch.Tensor
                   ) -> torch.Tensor:
-        """p_i for every defender, batch-last: (n_def, 5N, B), [chi_i, chi_ij for j in others],
-        chi = [rho/b_c, v/v_max_def, Run]; done agents j contribute zeros."""
+        """p_i for every defender, value-major and batch-last: (5N, n_def, B),
+        [chi_i, chi_ij for j in others], chi = [rho/b_c, v/v_max_def, Run]; done agents j
+        contribute zeros."""
         nd, n, dtype = self.n_def, self.n, self.dtype
         run = running.to(dtype)  # (N, B)
         kin = torch.stack([pos[0] / self.cfg.arena, pos[1] / self.cfg.arena,
-                           vel[0] / self.cfg.def_v_max, vel[1] / self.cfg.def_v_max], 1)  # (N, 4, B)
-        own = kin[:nd]  # (n_def, 4, B)
-        other_run = run[self._others]  # (n_def, N-1, B)
-        out = torch.empty(nd, n, 5, pos.shape[-1], dtype=dtype, device=self.device)
-        out[:, 0, :4] = own
-        out[:, 0, 4] = run[:nd]
-        out[:, 1:, :4] = (kin[self._others] - own[:, None]) * other_run[:, :, None]
-        out[:, 1:, 4] = other_run
-        return out.reshape(nd, 5 * n, -1)
-
+                           vel[0] / self.cfg.def_v_max, vel[1] / self.cfg.def_v_max])  # (4, N, B)
+        own = kin[:, :nd]  # (4, n_def, B)
+        others = self._others.T  # (N-1, n_def)
+        other_run = run[others]  # (N-1, n_def, B)
+        out = torch.empty(n, 5, nd, pos.shape[-1], dtype=dtype, device=self.device)
+        out[0, :4] = own
+        out[0, 4] = run[:nd]
+        out[1:, :4].transpose(0, 1)[:] = (kin[:, others] - own[:, None]) * other_run
+        out[1:, 4] = other_run
+        return out.reshape(5 * n, nd, -1)
