@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+from typing import Iterator
+
 import torch
 
 from .errors import ConfigError, echo
@@ -32,6 +35,28 @@ def set_threads(threads: int | None) -> int:
             raise ConfigError(f"--threads must be in 1..{MAX_THREADS}, not {echo(threads)}")
         torch.set_num_threads(threads)
     return torch.get_num_threads()
+
+
+def batch_workers(device: torch.device) -> int:
+    """Batches of independent episodes to play at once: on the CPU one per torch thread,
+    each batch on one thread (most of a scene step's ops are too small for torch to split
+    them over cores, so one batch per core scales where one batch over all cores does not;
+    each batch also gets the one-thread arithmetic that the committed runs were evaluated
+    with); on a GPU one."""
+    return torch.get_num_threads() if device.type == "cpu" else 1
+
+
+@contextmanager
+def one_thread_each(workers: int) -> Iterator[None]:
+    """torch's intra-op threads set to one while ``workers`` > 1 batches play side by side,
+    restored afterwards."""
+    threads = torch.get_num_threads()
+    if workers > 1:
+        torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def arithmetic_platform(device: torch.device) -> str:

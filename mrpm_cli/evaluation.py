@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import queue
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -134,39 +136,57 @@ def summarise_columns(cols: dict[str, np.ndarray]) -> Summary:
 def evaluate_policy(cfg: Config, make_policy: Callable[[MRPE], Policy], episodes: int,
                     seed: int, device: torch.device, quiet: bool = False,
                     label: str = "evaluate", dtype: torch.dtype = torch.float32,
-                    ) -> tuple[Summary, dict[str, np.ndarray]]:
+                    workers: int = 1) -> tuple[Summary, dict[str, np.ndarray]]:
     """Play ``episodes`` held-out episodes (evaluation seed space) in batches of
     ``cfg.eval.batch_size`` with the scene in ``dtype``; returns the summary and every
-    episode's metrics."""
+    episode's metrics. ``workers`` > 1 plays that many batches at once, each on one torch
+    thread and with its own ``make_policy(env)`` (a policy that remembers earlier steps
+    must then be a fresh one per call); the results do not depend on it."""
+    from .device import one_thread_each
+
     env = MRPE(cfg.scene, device, dtype=dtype)
-    policy = make_policy(env)
+    starts = range(0, episodes, cfg.eval.batch_size)
+    workers = max(1, min(workers, len(starts)))
+    policies: queue.SimpleQueue = queue.SimpleQueue()
+    for _ in range(workers):
+        policies.put(make_policy(env))
+
+    def play_batch(start: int) -> dict[str, np.ndarray]:
+        count = min(cfg.eval.batch_size, episodes - start)
+        seeds = rng.eval_seeds(seed, start, count, device)
+        policy = policies.get()  # one per worker at a time
+        try:
+            with torch.inference_mode():  # no autograd bookkeeping at all
+                return episode_columns(play(env, policy, seeds, cfg.reward, compact=True))
+        finally:
+            policies.put(policy)
+
     parts: list[dict[str, np.ndarray]] = []
     wins = 0
-    with progress_bar(label, episodes, quiet) as bar:
-        for start in range(0, episodes, cfg.eval.batch_size):
-            count = min(cfg.eval.batch_size, episodes - start)
-            seeds = rng.eval_seeds(seed, start, count, device)
-            with torch.inference_mode():  # no autograd bookkeeping at all
-                cols = episode_columns(play(env, policy, seeds, cfg.reward, compact=True))
+    with progress_bar(label, episodes, quiet) as bar, one_thread_each(workers), \
+            ThreadPoolExecutor(workers) as pool:
+        for cols in (pool.map(play_batch, starts) if workers > 1 else map(play_batch, starts)):
             parts.append(cols)
             wins += int(cols["success"].sum())
-            bar.advance(count, f"SR {wins / (start + count):.2%}")
+            done = sum(len(p["success"]) for p in parts)
+            bar.advance(len(cols["success"]), f"SR {wins / done:.2%}")
     merged = {k: np.concatenate([p[k] for p in parts]) for k in EPISODE_COLUMNS}
     return summarise_columns(merged), merged
 
 
 def evaluate_into(folder: Path, cfg: Config, make_policy: Callable[[MRPE], Policy], name: str,
                   episodes: int, seed: int, device: torch.device,
-                  quiet: bool = False) -> dict:
-    """Evaluate, write every episode to ``folder/eval.h5`` (atomically) and return the
-    report that ``mrpm evaluate --json`` prints."""
+                  quiet: bool = False, workers: int = 1) -> dict:
+    """Evaluate (``workers``: ``evaluate_policy``'s), write every episode to
+    ``folder/eval.h5`` (atomically) and return the report that ``mrpm evaluate --json``
+    prints."""
     from .device import arithmetic_platform
     from .runs.folder import shown_path
     from .runs.h5 import write_atomic_table
 
     t0 = time.perf_counter()
     summary, cols = evaluate_policy(cfg, make_policy, episodes, seed, device, quiet,
-                                    label=f"{name} {cfg.scene.case}")
+                                    label=f"{name} {cfg.scene.case}", workers=workers)
     seconds = time.perf_counter() - t0
     platform = arithmetic_platform(device)
     path = write_atomic_table(folder / "eval.h5", cols, {

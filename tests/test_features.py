@@ -299,3 +299,32 @@ def test_compiled_inputs_equal_eager_ones():
         (x, f), (xc, fc) = eager.inputs(obs[:batch]), compiled.inputs(obs[:batch])
         torch.testing.assert_close(xc, x, atol=1e-5, rtol=1e-5)
         torch.testing.assert_close(fc, f, atol=1e-6, rtol=1e-6)
+
+
+@pytest.mark.parametrize("encoder", ["mlp", "entity"])
+def test_scene_observations_give_the_inputs_of_their_contiguous_copy(encoder):
+    # the scene stores observations value-major, (10N, n_def, B); the inputs read that
+    # storage in place (rows in storage order) and must give the same bits, frames
+    # included, as from a plain contiguous (B, n_def, 10N) copy, and the actors the same
+    # actions
+    from mrpm_cli.scene import MRPE
+    from mrpm_cli import rng
+
+    scene = SceneConfig(n_def=2, n_int=3)
+    net = NetConfig(encoder=encoder, sort_intruders=True, polar_inputs=True, ego_frame=True,
+                    velocity_commands=True, intercept_inputs=True, rel_pos_scale=30.0)
+    f = ObservationFeatures.from_config(scene, net)
+    actors = TeamActors.from_config(2, scene, net, features=f,
+                                    generator=torch.Generator().manual_seed(0))
+    env = MRPE(scene)
+    state, obs = env.reset(rng.train_seeds(0, 0, 32))
+    for _ in range(20):
+        state, obs, _ = env.step(state, torch.rand(32, 2, 5))
+    assert obs.permute(2, 1, 0).is_contiguous()  # the scene's value-major storage
+    plain = obs.contiguous()
+    (x, fr), (xp, frp) = f.inputs(obs), f.inputs(plain)
+    assert torch.equal(x, xp) and torch.equal(fr, frp)
+    assert torch.equal(f.intruder_ranks(obs), f.intruder_ranks(plain))
+    assert torch.equal(f(plain, frame=fr), xp)  # a frame from the other layout
+    teams = obs.reshape(2, 16, 2, -1)  # two teams' episodes, team-major
+    assert torch.equal(actors(teams), actors(teams.contiguous()))

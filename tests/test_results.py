@@ -88,3 +88,23 @@ def test_transfer_summaries_agree_with_their_evaluation_folders(summary):
     assert report["case"] == f"{cfg.scene.n_def}v{cfg.scene.n_int}" == summary.stem.split("-")[-1]
     assert (report["episodes"], report["seed"]) == (cfg.eval.episodes, cfg.eval.seed) == (100000, 0)
     assert report["successes"] == round(report["success_rate"] * report["episodes"])
+
+
+FULL = [RESULTS / "compare-55min/runs/3v5-mrpm-full-s0", RESULTS / "compare-55min/runs/2v3-mrpm-full-s0"]
+
+
+@pytest.mark.slow  # 10^5 episodes each: 1-3 minutes on the 2-core machine
+@pytest.mark.parametrize("run", FULL, ids=[r.name for r in FULL])
+def test_committed_run_evaluates_to_its_committed_count(run):
+    # today's evaluation path (value-major observations, batches side by side) against the
+    # count the sweep committed: exact on the platform that made it, elsewhere at most 1 in
+    # 10^4 episodes flipped by rounding (benchmarks/rounding.py lists them; results/README.md)
+    from mrpm_cli.device import batch_workers
+    from mrpm_cli.evaluation import evaluate_policy
+
+    ev = json.loads((run / "result.json").read_text())["eval"]
+    dev = torch.device("cpu")
+    cfg, policy = best_team_policy(run, dev)
+    summary, _ = evaluate_policy(cfg, lambda env: policy, ev["episodes"], ev["seed"], dev,
+                                 quiet=True, workers=batch_workers(dev))
+    assert abs(summary.successes - ev["successes"]) <= ev["episodes"] // 10_000

@@ -32,3 +32,26 @@ def test_compacted_batch_gives_the_same_episodes():
     for name, a in plain.final_state.__dict__.items():
         if name != "step":
             assert torch.equal(a, getattr(packed.final_state, name)), name
+
+
+def test_batches_played_side_by_side_give_the_same_episodes():
+    # `mrpm evaluate --threads 2` plays two batches at once, one thread each; assign
+    # remembers its last step, so each worker gets a policy of its own
+    from dataclasses import replace
+
+    from mrpm_cli.evaluation import evaluate_policy, scripted_policy
+
+    cfg = build_config("2v3")
+    cfg = replace(cfg, eval=replace(cfg.eval, batch_size=12))
+    made = []
+
+    def make_policy(env):
+        made.append(scripted_policy("assign", cfg))
+        return made[-1]
+
+    threads = torch.get_num_threads()
+    one = evaluate_policy(cfg, make_policy, 40, 3, torch.device("cpu"), quiet=True)[1]
+    two = evaluate_policy(cfg, make_policy, 40, 3, torch.device("cpu"), quiet=True, workers=2)[1]
+    assert len(made) == 3 and torch.get_num_threads() == threads
+    for name, col in one.items():
+        assert (col == two[name]).all(), name

@@ -13,6 +13,7 @@ from rich.table import Table
 
 from .. import rng
 from ..config import ConfigError, with_eval
+from ..device import batch_workers
 from ..errors import echo
 from ..evaluation import Summary, evaluate_into, paired_test, scripted_policy
 from ..names import SCRIPTED
@@ -77,21 +78,22 @@ def evaluate(
         cfg = load_config(preset, case, overrides)
         name, kind = baseline, "evaluate-baseline"
         folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}"
-        scripted = scripted_policy(baseline, cfg)  # built once, played once
+        scripted_policy(baseline, cfg)  # refused here (one line) if it cannot play this case
 
-        def make_policy(env):
-            return scripted
+        def make_policy(env):  # a fresh one per batch worker: scripted policies remember
+            return scripted_policy(baseline, cfg)
     # --episodes and --seed are checked (and recorded) as eval.episodes and eval.seed
     cfg = with_eval(cfg, episodes, seed)
     n = cfg.eval.episodes
     if other is not None and not np.array_equal(other["seed"], rng.eval_seeds(seed, 0, n).numpy()):
         raise ConfigError(f"--paired: {echo(paired)} played other episodes (give the same "
                           f"--episodes and --seed)")
+    workers = batch_workers(dev)  # --threads batches at once, one thread each
     if folder is None:  # into the training run itself: eval.h5 only, its records stay
-        report = evaluate_into(run, cfg, make_policy, name, n, seed, dev, quiet)
+        report = evaluate_into(run, cfg, make_policy, name, n, seed, dev, quiet, workers)
     else:
         with claim_folder(folder, kind) as folder:
-            report = evaluate_into(folder, cfg, make_policy, name, n, seed, dev, quiet)
+            report = evaluate_into(folder, cfg, make_policy, name, n, seed, dev, quiet, workers)
             write_records(folder, cfg, kind)
     if other is not None:
         report["paired"] = paired_against(folder or run, other)

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ..config import Config, ConfigError, load_config
+from ..device import batch_workers
 from ..evaluation import evaluate_into, scripted_policy
 from ..names import SCRIPTED
 from .grid import grid_suffix
@@ -169,10 +170,11 @@ def _run_job(job: Job, sweep_dir: Path, device: str, threads: int,
     t0 = time.perf_counter()
     result: dict = {"job": job.to_dict(), "name": job.name, "run": shown}
     if job.scripted:
-        policy = scripted_policy(job.method, cfg)
+        scripted_policy(job.method, cfg)  # refused before the folder is claimed
         with claim_folder(folder, "evaluate-baseline") as folder:
-            result["eval"] = evaluate_into(folder, cfg, lambda env: policy, job.name,
-                                           job.episodes, job.eval_seed, dev, quiet=True)
+            result["eval"] = evaluate_into(folder, cfg, lambda env: scripted_policy(job.method, cfg),
+                                           job.name, job.episodes, job.eval_seed, dev,
+                                           quiet=True, workers=batch_workers(dev))
             write_records(folder, cfg, kind="evaluate-baseline")
     else:
         if (folder / "config.yaml").is_file():
@@ -186,7 +188,8 @@ def _run_job(job: Job, sweep_dir: Path, device: str, threads: int,
                 result["train"] = train(cfg, folder, dev, quiet=True, logger=job.logger)
         _, policy = best_team_policy(folder, dev)
         result["eval"] = evaluate_into(folder, cfg, lambda env: policy, job.name,
-                                       job.episodes, job.eval_seed, dev, quiet=True)
+                                       job.episodes, job.eval_seed, dev, quiet=True,
+                                       workers=batch_workers(dev))
     result["seconds"] = round(time.perf_counter() - t0, 3)
     result = located(result, shown)
     write_text_atomic(folder / RESULT, json_text(result, indent=1), "the job's result")
