@@ -16,7 +16,7 @@ Preset = Annotated[Optional[str], typer.Option("--preset", metavar="NAME|PATH", 
 Set = Annotated[Optional[list[str]], typer.Option("--set", metavar="SECTION.KEY=VALUE", help="Override one field, section.key=value (repeatable), e.g. --set scene.d_col=3.")]
 Seed = Annotated[int, typer.Option("--seed", min=0, help="Evaluation seed; its episodes never overlap training episodes.")]
 Device = Annotated[str, typer.Option("--device", metavar="DEVICE", help="cpu, cuda, cuda:N or auto.")]
-X)]
+Threads = Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default: torch's choice); an evaluation plays that many batches at once, one thread each.")]
 Json = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout instead of a table.")]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no progress lines.")]
 Logger = Annotated[str, typer.Option("--logger", metavar="none|tensorboard", help="Also mirror metrics.h5 live: tensorboard writes every per-generation column to RUN/tensorboard/ against generations, env steps and wall-clock seconds (tensorboard --logdir runs/; pip install 'mrpm[tensorboard]'). metrics.h5 stays the record.")]
