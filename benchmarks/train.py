@@ -2,6 +2,7 @@
 
     python benchmarks/train.py [--threads 1] [--cases 2v3,3v5] [--preset NAME] [--json]
                                [--generations 3] [--parts updates,rollout,generation,ppo]
+                               [--rollout-batch 1024]
                                [--set section.key=value ...]
 
 Per case (the case's own preset unless --preset), it prints:
@@ -243,6 +244,8 @@ def main() -> None:
     ap.add_argument("--preset", default=None, help="preset (default: each case's own)")
     ap.add_argument("--generations", type=int, default=3)
     ap.add_argument("--batches", default="256,4096,16384")
+    ap.add_argument("--rollout-batch", type=int, default=1024,
+                    help="episodes of the rollout part (issue 43 compares at 4096)")
     ap.add_argument("--parts", default="updates,rollout,generation,ppo")
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -257,7 +260,7 @@ def main() -> None:
         if "updates" in parts:
             r["updates"] = time_updates(cfg, [int(b) for b in args.batches.split(",")])
         if "rollout" in parts:
-            r["rollout"] = time_rollout(cfg)
+            r["rollout"] = time_rollout(cfg, args.rollout_batch)
         if "generation" in parts:
             r["generation"] = time_generations(cfg, args.generations)
         if "ppo" in parts:
