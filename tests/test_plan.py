@@ -38,8 +38,8 @@ def _hand_state(int_running=(True, True, True)):
     running = torch.tensor([[True, True, *int_running]])
     state = replace(state, pos=pos, vel=torch.zeros_like(pos), running=running)
     feat = env._features(pos.permute(2, 1, 0), torch.zeros_like(pos).permute(2, 1, 0),
-                         running.T)  # (n_def, 5N, 1)
-    obs = torch.cat([feat, feat], 1).permute(2, 0, 1)  # (1, n_def, 10N), both halves alike
+                         running.T)  # (5N, n_def, 1), the scene's value-major layout
+    obs = torch.cat([feat, feat]).permute(2, 1, 0)  # (1, n_def, 10N), both halves alike
     return cfg, state, obs
 
 
