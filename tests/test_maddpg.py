@@ -38,6 +38,24 @@ def test_dead_defenders_rows_do_not_change_the_update():
         torch.testing.assert_close(p, q)
 
 
+def test_the_actor_step_leaves_the_critics_gradients_as_the_critic_step_made_them():
+    # the actor's loss goes through the critics with their weights frozen: it computes no
+    # critic weight gradients (that work was discarded anyway) and leaves them trainable
+    m = _filled(0.0)
+    made = {}
+    step = m.critic_opt.step
+
+    def spy():
+        made["grads"] = [p.grad.clone() for p in m.critics.parameters()]
+        step()
+
+    m.critic_opt.step = spy
+    m.update(torch.Generator().manual_seed(2))
+    for g, p in zip(made["grads"], m.critics.parameters()):
+        assert p.requires_grad and torch.equal(g, p.grad)
+    assert all(p.grad is not None for p in m.actor.parameters())
+
+
 def test_termination_cuts_the_bootstrap():
     m = _filled(0.0, done=1.0)
     batch = m.buffer.sample(16, torch.Generator().manual_seed(0))

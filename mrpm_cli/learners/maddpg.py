@@ -24,6 +24,8 @@ defender, all n_def of each updated as one batched model.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import torch
 from torch import Tensor
 
@@ -32,6 +34,21 @@ from ..policies.features import ObservationFeatures
 from ..policies.networks import Critics, TeamActors, make_target, soft_update
 from .buffer import Batch, ReplayBuffer
 from .curriculum import resized_adam, slot_index, take_slots
+
+
+@contextmanager
+def _frozen(module: torch.nn.Module):
+    """``module``'s parameters need no gradient inside: a graph built there computes the
+    gradients of its inputs only (the actor step would otherwise also compute the critics'
+    weight gradients, ~10 % of an update, that the next critic step discards)."""
+    params = [p for p in module.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
 
 
 class MADDPG:
@@ -156,7 +173,8 @@ class MADDPG:
 
         logits = self.actor.logits(b.inputs[None])[0]
         fresh = self.critic_actions(torch.sigmoid(logits), b.frame)  # agent i's, as played
-        q_pi = self._value(self.critics(b.inputs, b.actions, b.frame, own=fresh))  # Eq. 9
+        with _frozen(self.critics):  # the actor's gradient only: no critic weight gradients
+            q_pi = self._value(self.critics(b.inputs, b.actions, b.frame, own=fresh))  # Eq. 9
         actor_loss = -(b.mask * q_pi).sum() / live
         if cfg.action_reg > 0:  # keeps the sigmoid out of saturation (as MADDPG's own code)
             actor_loss = actor_loss + cfg.action_reg * (b.mask[..., None] * logits ** 2).sum() / live
