@@ -55,3 +55,21 @@ def test_batches_played_side_by_side_give_the_same_episodes():
     assert len(made) == 3 and torch.get_num_threads() == threads
     for name, col in one.items():
         assert (col == two[name]).all(), name
+
+
+def test_play_runs_in_inference_mode_and_its_results_feed_autograd_once_copied():
+    # no autograd bookkeeping in the rollout (issue 43); a learner that trains on what was
+    # played reads it through ops that make normal tensors (index, stack, clone)
+    cfg = build_config("smoke")
+    env = MRPE(cfg.scene, torch.device("cpu"))
+    seen = []
+
+    def policy(state, obs):
+        seen.append(torch.is_inference_mode_enabled())
+        return torch.full((obs.shape[0], cfg.scene.n_def, 5), 0.5)
+
+    res = play(env, policy, rng.train_seeds(0, 0, 4), cfg.reward, record=True)
+    assert seen and all(seen) and res.record.obs.is_inference()
+    w = torch.ones(res.record.obs.shape[-1], requires_grad=True)
+    (res.record.obs[:, 0].clone() @ w).sum().backward()
+    assert w.grad is not None

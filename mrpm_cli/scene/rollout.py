@@ -52,6 +52,7 @@ class EpisodeRecord:
     running: torch.Tensor  # (B, K+1, N) bool
 
 
+@torch.inference_mode()  # no autograd bookkeeping: 15-25 % less time per small op
 def play(env: MRPE, policy: Policy, seeds: torch.Tensor | None, reward: RewardConfig,
          keep_terms: bool = False, record: bool = False, compact: bool = False,
          start: tuple[SceneState, torch.Tensor] | None = None) -> EpisodeResults:
@@ -61,7 +62,8 @@ def play(env: MRPE, policy: Policy, seeds: torch.Tensor | None, reward: RewardCo
     from the batch as it goes (same results, fewer steps computed); it needs a policy that
     takes any batch size and cannot be combined with ``record``. ``start``: a (state,
     observation) to continue from instead of the episodes of ``seeds`` from their start
-    (the rewards of the steps before it are then 0)."""
+    (the rewards of the steps before it are then 0). Runs in inference mode: the results
+    are inference tensors (read them, clone them to change them in place)."""
     cfg: SceneConfig = env.cfg
     nd = env.n_def
     state, obs = env.reset(seeds) if start is None else start
@@ -74,8 +76,7 @@ def play(env: MRPE, policy: Policy, seeds: torch.Tensor | None, reward: RewardCo
     finished: list[tuple[torch.Tensor, SceneState]] = []
     obs_l, act_l, term_l, pos_l, run_l = [obs], [], [], [state.pos], [state.running]
     while state.step < steps and not bool(state.ended.all()):
-        with torch.no_grad():
-            actions = policy(state, obs)
+        actions = policy(state, obs)
         state, obs, ev = env.step(state, actions)
         k = state.step - 1
         usual[rows, k] = usual_reward(state.pos, state.running, state.arrived, cfg, reward,
