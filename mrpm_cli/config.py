@@ -269,6 +269,14 @@ class PPOConfig:
     init_log_std: float = 0.0  # the Gaussian's log std on the actors' pre-sigmoid outputs at the start
     share_actor: bool = True  # one actor for all defenders, told its slot (else one per defender)
     value_norm: bool = True  # the critics learn returns standardised by running statistics
+    # plan-level actors (net.action plan; learners/methods/ppo.py): a run folder whose x*
+    # starts the actors ("": a fresh start), iterations of critics alone with the actors
+    # frozen, and a behaviour-cloning term toward the starting team, its weight bc_coef
+    # times bc_decay per iteration after the warm-up
+    init_from: str = ""
+    critic_warmup: int = 0
+    bc_coef: float = 0.0
+    bc_decay: float = 1.0
 
     def validate(self) -> None:
         _require(self.episodes >= 1 and self.epochs >= 1 and self.minibatch >= 1,
@@ -282,6 +290,11 @@ class PPOConfig:
         for name in ("value_clip", "value_coef", "entropy_coef", "grad_clip", "target_kl"):
             _require(getattr(self, name) >= 0, f"ppo.{name} must not be negative")
         _require(-5 <= self.init_log_std <= 2, "ppo.init_log_std must be in [-5, 2]")
+        _require(self.critic_warmup >= 0, "ppo.critic_warmup must not be negative")
+        _require(self.bc_coef >= 0, "ppo.bc_coef must not be negative")
+        _require(0 < self.bc_decay <= 1, "ppo.bc_decay must be in (0, 1]")
+        _require(self.bc_coef == 0 or self.init_from,
+                 "ppo.bc_coef clones the team ppo.init_from starts from: set ppo.init_from")
 
 
 @dataclass(frozen=True)
@@ -473,9 +486,21 @@ class Config:
             _require(last == (self.scene.n_def, self.scene.n_int),
                      f"the last stage of train.curriculum must be the run's case "
                      f"{self.scene.case}, not {echo(self.train.curriculum[-1].case)}")
-        _require((self.train.method == "dagger") == (self.net.action == "plan"),
-                 "train.method dagger trains plan-level actors and only those: use it with "
-                 "net.action=plan, and net.action=plan with --method dagger")
+        _require(self.train.method != "dagger" or self.net.action == "plan",
+                 "train.method dagger trains plan-level actors: use it with net.action=plan")
+        _require(self.net.action != "plan" or self.train.method in ("dagger", "mappo", "ippo"),
+                 "net.action=plan is trained by --method dagger, mappo or ippo (a categorical "
+                 "head), not " + echo(self.train.method))
+        if self.net.action == "plan" and self.train.method in ("mappo", "ippo"):
+            _require(not self.ppo.share_actor and self.net.decision_every == 1,
+                     "plan-level PPO actors are one network per defender choosing every step: "
+                     "set ppo.share_actor=false and net.decision_every=1")
+            _require(not self.train.curriculum,
+                     "train.curriculum does not resize plan-level PPO actors")
+        _require(not self.ppo.init_from or (self.net.action == "plan"
+                                             and self.train.method in ("mappo", "ippo")),
+                 "ppo.init_from starts plan-level PPO actors (net.action=plan, --method "
+                 "mappo or ippo)")
         _require(not self.dagger.student_first or self.net.decision_every == 1,
                  "dagger.student_first simulates a student that decides every step: it needs "
                  "net.decision_every 1")

@@ -9,6 +9,12 @@ defender team, as MAPPO (Yu et al. 2022) runs it on many parallel episodes.
   it like any other learner's. With ``ppo.share_actor`` one network serves every defender
   and is told its slot by a one-hot index appended to its own inputs; exported, that index
   becomes each slot's first-layer bias, which is the same function.
+- **Plan-level actors** (``net.action: plan``, ``policies/plan.py``). Per defender a
+  categorical distribution over the (intruder, mode) classes: the logits of a plan-level
+  ``TeamActors`` team (one network per defender, as DAgger trains it), the classes of
+  intruders that do not run masked out; the sample is flown by its mode's controller, the
+  noise-free team is the argmax (the team itself). Its entropy is the masked
+  distribution's, meaned over live defenders.
 - **Critics.** One value per defender: MAPPO's reads every defender's network inputs
   (all of them concatenated), IPPO's its own. In MRPE every defender observes the whole
   scene, so the centralised critic's extra information is the other defenders' own views.
@@ -17,8 +23,11 @@ defender team, as MAPPO (Yu et al. 2022) runs it on many parallel episodes.
   critics learn returns standardised by running statistics (MAPPO's ValueNorm).
 - **Loss** per minibatch, averaged over live (row, defender) pairs: the clipped surrogate
   on normalised advantages, ``value_coef`` times the (optionally clipped) squared value
-  error, minus ``entropy_coef`` times the Gaussian's entropy; one Adam step with the
-  gradient norm clipped.
+  error, minus ``entropy_coef`` times the policy's entropy, plus ``bc`` times the
+  cross-entropy from the starting team's distribution (a behaviour-cloning term toward the
+  team ``ppo.init_from`` started from; its weight decays, ``methods/ppo.py``); one Adam step
+  with the gradient norm clipped. While the actor is frozen (``ppo.critic_warmup``) the
+  loss is the value term alone.
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ from torch import Tensor, nn
 from ..config import NetConfig, PPOConfig, SceneConfig
 from ..policies.features import ObservationFeatures
 from ..policies.networks import ACT_DIM, StackedEntityNet, StackedMLP, TeamActors
+from ..policies.plan import PlanCommands
 from .curriculum import resized_adam, slot_index, take_slots
 
 LOG_2PI_E = math.log(2 * math.pi * math.e)
@@ -162,6 +172,48 @@ class PPOActor(nn.Module):
         return team.flat()[0]
 
 
+class PlanActor(nn.Module):
+    """Categorical policies over plan-level classes (module docstring), with the Gaussian
+    actor's interface: ``mean`` gives the masked logits (the masked classes at -1e9, so
+    every row is a distribution), ``sample`` class indices (B, n_def)."""
+
+    MASKED = -1e9
+
+    def __init__(self, scene: SceneConfig, net: NetConfig, features: ObservationFeatures,
+                 plan: PlanCommands, device, generator):
+        super().__init__()
+        self.plan = plan
+        self.team = TeamActors.from_config(1, scene, net, device, generator, features, plan=plan)
+
+    def mean(self, x: Tensor) -> Tensor:
+        """Inputs (N, n_def, F) -> masked logits (N, n_def, n_classes)."""
+        logits = self.team.logits(x[None])[0]
+        return self.plan.masked(logits, x).clamp(min=self.MASKED)
+
+    def log_prob(self, logits: Tensor, k: Tensor) -> Tensor:
+        """log pi(k) per defender: (N, n_def)."""
+        return torch.log_softmax(logits, -1).gather(-1, k[..., None])[..., 0]
+
+    def entropies(self, logits: Tensor) -> Tensor:
+        """Each defender's entropy (N, n_def); the masked classes add 0 (p = 0 exactly at
+        -1e9, with finite gradients, unlike entr's at 0)."""
+        logp = torch.log_softmax(logits, -1)
+        return -(logp.exp() * logp).sum(-1)
+
+    def sample(self, x: Tensor, generator: torch.Generator) -> Tensor:
+        """Class indices (B, n_def) drawn on inputs x (B, n_def, F) (Gumbel-max)."""
+        with torch.no_grad():
+            logits = self.mean(x)
+            u = torch.rand(logits.shape, generator=generator, device=generator.device)
+            gumbel = -torch.log(-torch.log(u.to(logits.device).clamp(min=1e-20)))
+            return (logits + gumbel).argmax(-1)
+
+    @torch.no_grad()
+    def team_flat(self) -> Tensor:
+        """The noise-free team (the argmax choice): the team vector (D,)."""
+        return self.team.flat()[0]
+
+
 class PPOCritic(nn.Module):
     """One value per defender (module docstring): inputs (B, n_def, F) -> (B, n_def)."""
 
@@ -226,9 +278,12 @@ class PPO:
     IPPO run; ``update`` runs one iteration's epochs of minibatch steps."""
 
     def __init__(self, scene: SceneConfig, net: NetConfig, cfg: PPOConfig, central: bool,
-                 features: ObservationFeatures, device, generator):
+                 features: ObservationFeatures, device, generator,
+                 plan: PlanCommands | None = None):
+        """``plan``: the plan-level commands of ``net.action: plan`` (a ``PlanActor``)."""
         self.cfg = cfg
-        self.actor = PPOActor(scene, net, cfg, features, device, generator)
+        self.actor = (PPOActor(scene, net, cfg, features, device, generator) if plan is None
+                      else PlanActor(scene, net, features, plan, device, generator))
         self.critic = PPOCritic(scene, net, cfg, central, features, device, generator)
         self.norm = RunningNorm(device)
         self.params = list(self.actor.parameters()) + list(self.critic.parameters())
@@ -264,11 +319,13 @@ class PPO:
             v = self.critic(flat).reshape(x.shape[:-1])
         return self.norm.denormalize(v) if self.cfg.value_norm else v
 
-    def update(self, batch: dict[str, Tensor], generator: torch.Generator, lr: float
-               ) -> tuple[dict[str, float], int]:
+    def update(self, batch: dict[str, Tensor], generator: torch.Generator, lr: float,
+               bc: float = 0.0, actor_frozen: bool = False) -> tuple[dict[str, float], int]:
         """Epochs of minibatch steps over ``batch`` (rows: x, u, logp, adv, ret, value,
-        mask; each (N, n_def, ...)). Returns the mean losses and statistics, and the
-        gradient steps taken."""
+        mask, and with ``bc`` > 0 start_p, the starting team's class probabilities; each
+        (N, n_def, ...)). ``bc``: the behaviour-cloning term's weight; ``actor_frozen``:
+        the value term alone. Returns the mean losses and statistics, and the gradient
+        steps taken."""
         cfg = self.cfg
         for group in self.opt.param_groups:
             group["lr"] = lr
@@ -284,7 +341,7 @@ class PPO:
             kls = []
             for start in range(0, N - size + 1, size):  # whole minibatches only
                 idx = order[start:start + size]
-                stats = self._step({k: v[idx] for k, v in batch.items()})
+                stats = self._step({k: v[idx] for k, v in batch.items()}, bc, actor_frozen)
                 steps += 1
                 kls.append(stats["approx_kl"])
                 for k, v in stats.items():
@@ -293,8 +350,9 @@ class PPO:
                 break
         return {k: v / max(steps, 1) for k, v in sums.items()}, steps
 
-    def _step(self, b: dict[str, Tensor]) -> dict[str, float]:
-        loss, stats = self.loss(b)
+    def _step(self, b: dict[str, Tensor], bc: float = 0.0, actor_frozen: bool = False
+              ) -> dict[str, float]:
+        loss, stats = self.loss(b, bc, actor_frozen)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         if self.cfg.grad_clip > 0:
@@ -302,7 +360,8 @@ class PPO:
         self.opt.step()
         return stats
 
-    def loss(self, b: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
+    def loss(self, b: dict[str, Tensor], bc: float = 0.0, actor_frozen: bool = False
+             ) -> tuple[Tensor, dict[str, float]]:
         """The minibatch loss (module docstring) and its parts."""
         cfg, mask = self.cfg, b["mask"]
         live = mask.sum().clamp(min=1.0)
@@ -322,8 +381,20 @@ class PPO:
             clipped = old + (v - old).clamp(-cfg.value_clip, cfg.value_clip)
             err = torch.maximum(err, (clipped - ret) ** 2)
         value_loss = 0.5 * (err * mask).sum() / live
-        entropy = self.actor.entropy().mean()
-        loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
+        if isinstance(self.actor, PlanActor):
+            entropy = (self.actor.entropies(mean) * mask).sum() / live
+        else:
+            entropy = self.actor.entropy().mean()
+        cloning = torch.zeros(())
+        if bc > 0:  # cross-entropy from the starting team's distribution
+            logp_all = torch.log_softmax(mean, -1)
+            cloning = -((b["start_p"] * logp_all).sum(-1) * mask).sum() / live
+        if actor_frozen:
+            loss = cfg.value_coef * value_loss
+        else:
+            loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
+            if bc > 0:
+                loss = loss + bc * cloning
         with torch.no_grad():
             log_ratio = logp - b["logp"]
             approx_kl = (((log_ratio.exp() - 1) - log_ratio) * mask).sum() / live
@@ -331,6 +402,7 @@ class PPO:
         return loss, {"actor_loss": float(policy_loss.detach()),
                       "critic_loss": float(value_loss.detach()),
                       "entropy": float(entropy.detach()), "approx_kl": float(approx_kl),
+                      "bc_loss": float(cloning.detach()),
                       "clip_fraction": float(clipped_frac)}
 
     def state_dict(self) -> dict:

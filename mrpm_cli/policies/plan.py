@@ -103,12 +103,15 @@ class PlanCommands:
         observations obs (B, n_def, ...) -> (target intruder, scene index, -1 where none
         runs; mode index) (B, n_def)."""
         masked = self.masked(logits, x)
-        k = masked.argmax(-1)
+        return self.decode(masked.argmax(-1), masked.isfinite().any(-1), obs)
+
+    def decode(self, k: Tensor, any_open: Tensor, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """Class indices k (B, n_def) -> (target intruder by scene index, -1 where
+        ``any_open`` is False: no intruder runs; mode index) (B, n_def)."""
         place, mode = k // self.n_modes, k % self.n_modes
         order = self.features.intruder_ranks(obs).argsort(-1)  # place -> intruder
         target = order.gather(-1, place[..., None])[..., 0]
-        target = torch.where(masked.isfinite().any(-1), target, torch.full_like(target, -1))
-        return target, mode
+        return torch.where(any_open, target, torch.full_like(target, -1)), mode
 
     def classes(self, target: Tensor, hold_radius: Tensor, obs: Tensor,
                 variant: Tensor | None = None) -> Tensor:

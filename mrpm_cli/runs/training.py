@@ -115,10 +115,12 @@ class MetricsLog:
             view.start(self.columns)
 
     def append(self, row: dict) -> None:
+        rows = len(self.columns.get("generation", []))
         for key, value in row.items():
             if isinstance(value, torch.Tensor):
                 value = value.detach().cpu().numpy()
-            self.columns.setdefault(key, []).append(value)
+            # a column the learner gained after a resumed run's first rows: NaN in those
+            self.columns.setdefault(key, [np.full(np.shape(value), np.nan)] * rows).append(value)
 
     def write(self) -> None:
         if self.columns:

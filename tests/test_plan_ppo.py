@@ -1,0 +1,124 @@
+"""Plan-level actors trained by MAPPO/IPPO (``learners/ppo.py``'s ``PlanActor``,
+``learners/methods/ppo.py``): the categorical head by hand, a start from another run's x*
+(``ppo.init_from``), the critics' warm-up with the actors frozen, the decaying
+behaviour-cloning term, resume equals one go, and the refusals."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from mrpm_cli.config import ConfigError, build_config
+from mrpm_cli.learners.ppo import PlanActor
+from mrpm_cli.learners.trainer import Trainer
+from mrpm_cli.policies.features import ObservationFeatures
+from mrpm_cli.policies.plan import PlanCommands
+from train_runs import assert_resume_equals_one_go, train
+
+PLAN = ["net.action=plan", "net.sort_intruders=true", "ppo.share_actor=false",
+        "ppo.episodes=8", "ppo.minibatch=64", "train.test_episodes=4"]
+DAGGER = ["train.method=dagger", "net.action=plan", "net.sort_intruders=true",
+          "dagger.episodes=4", "dagger.label_every=60", "dagger.updates=5",
+          "dagger.teacher=assign", "train.test_episodes=4"]
+
+
+def _actor(cfg):
+    f = ObservationFeatures.from_config(cfg.scene, cfg.net, "cpu")
+    plan = PlanCommands.from_config(cfg, f)
+    return PlanActor(cfg.scene, cfg.net, f, plan, "cpu", torch.Generator().manual_seed(0))
+
+
+def test_the_categorical_head_by_hand():
+    """Logits (0, ln 3, masked): p = (1/4, 3/4, 0), so log pi(1) = ln 3/4 and the entropy
+    is -(1/4 ln 1/4 + 3/4 ln 3/4) = 0.5623; the masked class adds nothing and is never
+    drawn, and every gradient stays finite."""
+    cfg = build_config("smoke", overrides=["train.method=ippo", *PLAN])
+    actor = _actor(cfg)
+    logits = torch.tensor([[[0.0, math.log(3.0), PlanActor.MASKED]]], requires_grad=True)
+    lp = actor.log_prob(logits, torch.tensor([[1]]))
+    torch.testing.assert_close(lp, torch.tensor([[math.log(0.75)]]))
+    h = actor.entropies(logits)
+    torch.testing.assert_close(h, torch.tensor([[-(0.25 * math.log(0.25) + 0.75 * math.log(0.75))]]))
+    (h.sum() + lp.sum()).backward()
+    assert torch.isfinite(logits.grad).all() and logits.grad[0, 0, 2] == 0
+
+
+def test_samples_never_choose_an_intruder_that_is_done_and_follow_the_softmax():
+    """test_plan's hand-built 2v3 state with intruder 1 done, drawn 4,000 times."""
+    from test_plan import _hand_state
+
+    cfg = build_config("smoke", overrides=["train.method=ippo", *PLAN])
+    actor = _actor(cfg)
+    _, _, obs = _hand_state(int_running=(True, False, True))
+    x = actor.team.features(obs).expand(4000, -1, -1)
+    logits = actor.mean(x)
+    k = actor.sample(x, torch.Generator().manual_seed(1))
+    open_ = logits > PlanActor.MASKED
+    assert open_.gather(-1, k[..., None]).all() and not open_.all()
+    freq = torch.bincount(k[:, 0], minlength=logits.shape[-1]).float() / x.shape[0]
+    torch.testing.assert_close(freq, torch.softmax(logits[0, 0], -1), atol=0.03, rtol=0)
+
+
+@pytest.mark.parametrize("method,sets", [("mappo", []), ("ippo", ["net.encoder=entity"])])
+def test_plan_ppo_resumes_as_one_go(method, sets, tmp_path, capsys):
+    assert_resume_equals_one_go([f"train.method={method}", *PLAN, *sets], tmp_path, capsys)
+
+
+def test_a_start_from_a_dagger_run_warms_the_critics_then_clones_the_start(tmp_path, capsys):
+    """x* of a DAgger run starts the actors exactly; in the warm-up iteration the actors
+    do not move and the cloning term (the cross-entropy of the start's choices under the
+    actors, which are the start) equals the policy's entropy; after it they move, and the
+    term's weight decays by bc_decay per iteration."""
+    start = tmp_path / "dagger"
+    code, _, err = train([*[a for s in DAGGER for a in ("--set", s)], "-g", "2", "--out", str(start)],
+                         capsys)
+    assert code == 0, err
+    cfg = build_config("smoke", overrides=["train.method=ippo", *PLAN, f"ppo.init_from={start}",
+                                           "ppo.critic_warmup=1", "ppo.bc_coef=2.0",
+                                           "ppo.bc_decay=0.5"])
+    trainer = Trainer(cfg, torch.device("cpu"))
+    x_star = torch.load(start / "best_team.pt")["team"].flatten()
+    assert torch.equal(trainer.learner.ppo.actor.team_flat(), x_star)
+    first = trainer.step()
+    assert first["actor_frozen"] == 1.0 and first["bc_weight"] == 2.0
+    assert torch.equal(trainer.learner.ppo.actor.team_flat(), x_star)
+    assert first["bc_loss"] == pytest.approx(first["entropy"], rel=1e-6)
+    weights = []
+    for _ in range(2):
+        row = trainer.step()
+        assert row["actor_frozen"] == 0.0
+        weights.append(row["bc_weight"])
+    assert weights == [2.0, 1.0]
+    assert not torch.equal(trainer.learner.ppo.actor.team_flat(), x_star)
+    assert torch.equal(trainer.learner.start.team.flat()[0], x_star)  # the start stays
+
+
+def test_a_start_with_other_network_settings_is_refused_in_one_line(tmp_path, capsys):
+    start = tmp_path / "dagger"
+    assert train([*[a for s in DAGGER for a in ("--set", s)], "-g", "1", "--out", str(start)],
+                 capsys)[0] == 0
+    sets = ["train.method=ippo", *PLAN, f"ppo.init_from={start}", "net.actor_width=32"]
+    code, _, err = train([*[a for s in sets for a in ("--set", s)], "-g", "1",
+                          "--out", str(tmp_path / "r")], capsys)
+    assert code == 2 and err.count("\n") == 1 and "net.actor_width" in err, err
+    assert not (tmp_path / "r").exists()
+    missing = ["train.method=ippo", *PLAN, f"ppo.init_from={tmp_path / 'nothing'}"]
+    code, _, err = train([*[a for s in missing for a in ("--set", s)], "-g", "1",
+                          "--out", str(tmp_path / "r2")], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert not (tmp_path / "r2").exists()
+
+
+@pytest.mark.parametrize("sets,words", [
+    (["train.method=mrpm", "net.action=plan"], "dagger, mappo or ippo"),
+    (["train.method=ippo", "net.action=plan"], "share_actor=false"),
+    (["train.method=ippo", *PLAN, "net.decision_every=5"], "decision_every=1"),
+    (["train.method=ippo", *PLAN, "ppo.bc_coef=1"], "set ppo.init_from"),
+    (["train.method=ippo", "ppo.init_from=runs/x"], "plan-level PPO actors"),
+    (["train.method=ippo", *PLAN, "ppo.bc_decay=0"], "bc_decay"),
+])
+def test_settings_plan_ppo_cannot_train_are_refused(sets, words):
+    with pytest.raises(ConfigError, match=words):
+        build_config("smoke", overrides=sets)
