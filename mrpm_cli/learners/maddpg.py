@@ -102,14 +102,18 @@ class MADDPG:
         """x_PG's world-frame actions (B, n_def, 5) on network inputs x (B, n_def, F) with
         Gaussian noise (std ``noise_std``: a float, or one per episode (B,); default
         ``maddpg.noise_std``) on the actor's outputs, clipped to [0, 1]."""
+        return self.actor.to_world(self.explore_own(x, generator, noise_std), frame)
+
+    def explore_own(self, x: Tensor, generator: torch.Generator,
+                    noise_std: Tensor | float | None = None) -> Tensor:
+        """``explore`` in the actor's own frame (before ``to_world``)."""
         std = self.cfg.noise_std if noise_std is None else noise_std
         if torch.is_tensor(std):
             std = std.to(x.device)[:, None, None]
         with torch.no_grad():
             a = torch.sigmoid(self.actor.logits(x[None])[0])
         noise = torch.randn(a.shape, generator=generator, device=generator.device).to(a.device)
-        a = (a + std * noise).clamp(0.0, 1.0)
-        return self.actor.to_world(a, frame)
+        return (a + std * noise).clamp(0.0, 1.0)
 
     def noise_scales(self, n: int, generator: torch.Generator) -> Tensor | float:
         """Exploration stds for n episodes: uniform in [noise_std_min, noise_std] each, or

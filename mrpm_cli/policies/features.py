@@ -71,6 +71,14 @@ class ObservationFeatures(nn.Module):
         origin = torch.zeros(self.n_agents, 2, device=device)
         origin[0] = torch.tensor([float(c) for c in center], device=device)
         self.register_buffer("origin", origin, persistent=False)
+        # per block (position, velocity) x the origin's x, and y: subtracted from both at once
+        # (a velocity minus 0 is itself); the scale of the relative positions likewise
+        shift = torch.zeros(2, self.n_agents, 2, device=device)
+        shift[:, :, 0] = origin.T
+        self.register_buffer("_shift", shift[:, None, :, :, None], persistent=False)
+        scale = torch.ones(self.n_agents, 2, device=device)
+        scale[1:, 0] = float(rel_pos_scale)
+        self.register_buffer("_scale", scale[None, :, :, None], persistent=False)
         self.intercept = intercept  # the scene whose speeds and sizes the times use
         others = 2 * (self.n_agents - 1)
         self.flat_dim = (self.obs_dim + (others * POLAR if self.polar_inputs else 0)
@@ -204,19 +212,21 @@ class ObservationFeatures(nn.Module):
         fx, fy = (fr[0], fr[1]) if frame is not None else (None, None)
         out = torch.empty(self.flat_dim, R, dtype=obs.dtype, device=obs.device)
         blocks = out[:self.obs_dim].view(2, self.n_agents, BLOCK, R)
-        px, py, vx, vy, run = x[:, :, 0], x[:, :, 1], x[:, :, 2], x[:, :, 3], x[:, :, 4]  # (2, N, R)
         if self.intercept is not None:
             times = intercept_inputs(x[1], self.n_def, self.intercept,
                                      self.origin[0]) / TIME_UNIT  # (n_int, n_def + 1, R)
+        # (2, N, position / velocity, R): the x components, and the y components
+        xs, ys = x[:, :, :4].unflatten(2, (2, 2)).unbind(3)
         if self.ego_frame:
-            px = px - self.origin[:, 0].to(obs.dtype)[None, :, None]
-            py = py - self.origin[:, 1].to(obs.dtype)[None, :, None]
-            px, py = fx * px + fy * py, fx * py - fy * px  # into the frame of (fx, fy)
-            vx, vy = fx * vx + fy * vy, fx * vy - fy * vx
-        blocks[:, :, 0], blocks[:, :, 1], blocks[:, :, 2], blocks[:, :, 3] = px, py, vx, vy
-        blocks[:, :, 4] = run
+            shift = self._shift.to(obs.dtype)
+            xs, ys = xs - shift[0], ys - shift[1]
+            xs, ys = fx * xs + fy * ys, fx * ys - fy * xs  # into the frame of (fx, fy)
         if self.rel_pos_scale != 1.0:
-            blocks[:, 1:, :2] *= self.rel_pos_scale
+            scale = self._scale.to(obs.dtype)
+            xs, ys = xs * scale, ys * scale
+        kin = blocks[:, :, :4].unflatten(2, (2, 2))
+        kin[:, :, :, 0], kin[:, :, :, 1] = xs, ys
+        blocks[:, :, 4] = x[:, :, 4]
         if self.sort_intruders and self.n_int > 1:
             rank = self._ranks(key)  # (n_int, R): each intruder's place
             ints = blocks[:, self.n_def:]  # (2, n_int, 5, R)

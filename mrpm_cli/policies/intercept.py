@@ -47,8 +47,10 @@ def dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 
 def cdot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """a . b of component-first vectors (2, ...) -> (...)."""
-    return a[0] * b[0] + a[1] * b[1]
+    """a . b of component-first vectors (2, ...) -> (...): a_x b_x + a_y b_y, both
+    products in one op."""
+    ab = a * b
+    return ab[0] + ab[1]
 
 
 def cunit(v: torch.Tensor, eps: float = 1e-12) -> torch.Tensor:
@@ -133,24 +135,21 @@ def intercept_inputs(now: torch.Tensor, n_def: int, scene: SceneConfig,
     v_max,int, each min(t, T) in seconds; a done intruder or a done defender gives T."""
     m, nd = scene, n_def
     A, V = m.arena, m.def_v_max
-    own_vx, own_vy = now[0, 2] * V, now[0, 3] * V  # (R,)
-    # each defender's position relative to this one and its velocity: (nd, R)
-    sx = torch.cat([torch.zeros_like(now[:1, 0]), now[1:nd, 0]]) * A
-    sy = torch.cat([torch.zeros_like(now[:1, 0]), now[1:nd, 1]]) * A
-    wx = torch.cat([own_vx[None], now[1:nd, 2] * V + own_vx])
-    wy = torch.cat([own_vy[None], now[1:nd, 3] * V + own_vy])
-    d_run = torch.cat([torch.ones_like(now[:1, 4]), now[1:nd, 4]]) > 0.5
-    ix, iy = now[nd:, 0] * A, now[nd:, 1] * A  # (n_int, R), relative to this defender
-    ux, uy = now[nd:, 2] * V + own_vx, now[nd:, 3] * V + own_vy
-    i_run = now[nd:, 4] > 0.5
-    r = torch.stack([ix[None] - sx[:, None], iy[None] - sy[:, None]])  # (2, nd, n_int, R)
-    u = torch.stack([ux, uy])[:, None]  # (2, 1, n_int, R)
-    w = torch.stack([wx, wy])[:, :, None]  # (2, nd, 1, R)
-    tau = intercept_time_cf(r, u, w, V, m.def_a_max)  # (nd, n_int, R)
+    pos, vel = now[:, :2].transpose(0, 1), now[:, 2:4].transpose(0, 1)  # (2, N, R) views
+    run = now[:, 4] > 0.5  # (N, R)
+    own_v = vel[:, 0] * V  # (2, R)
+    # each defender's position relative to this one and its velocity: (2, nd, R)
+    s = torch.cat([torch.zeros_like(pos[:, :1]), pos[:, 1:nd]], 1) * A
+    w = torch.cat([own_v[:, None], vel[:, 1:nd] * V + own_v[:, None]], 1)
+    d_run = torch.cat([torch.ones_like(run[:1]), run[1:nd]])  # (nd, R)
+    i = pos[:, nd:] * A  # (2, n_int, R), relative to this defender
+    u = vel[:, nd:] * V + own_v[:, None]
+    i_run = run[nd:]
+    r = i[:, None] - s[:, :, None]  # (2, nd, n_int, R)
+    tau = intercept_time_cf(r, u[:, None], w[:, :, None], V, m.def_a_max)  # (nd, n_int, R)
     tau = torch.where(d_run[:, None] & i_run[None], tau, torch.full_like(tau, m.horizon))
-    cx = now[0, 0] * A - center[0].to(now.dtype) * A + ix
-    cy = now[0, 1] * A - center[1].to(now.dtype) * A + iy
-    arrive = ((torch.sqrt(cx * cx + cy * cy) - m.region_radius) / m.int_v_max).clamp(min=0)
+    c = (pos[:, 0] * A - center.to(now.dtype)[:, None] * A)[:, None] + i  # from the centre
+    arrive = ((cnorm(c) - m.region_radius) / m.int_v_max).clamp(min=0)
     arrive = torch.where(i_run, arrive, torch.full_like(arrive, m.horizon))
     times = torch.cat([tau.transpose(0, 1), arrive[:, None]], 1)  # (n_int, nd + 1, R)
     return times.clamp(max=m.horizon)

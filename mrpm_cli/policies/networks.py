@@ -328,9 +328,13 @@ class TeamActors(nn.Module):
 
     def act(self, x: Tensor, frame: Tensor | None, teams: slice | None = None) -> Tensor:
         """Network inputs (P', B, n_def, F) and frames -> world-frame actions (P', B, n_def, 5)."""
+        return self.to_world(self.own_actions(x, teams), frame)
+
+    def own_actions(self, x: Tensor, teams: slice | None = None) -> Tensor:
+        """``act`` in each actor's own frame (before ``to_world``)."""
         if self.plan is not None:
             raise ValueError("plan-level actors act through scene_actions (they need the state)")
-        return self.to_world(torch.sigmoid(self.logits(x, teams)), frame)
+        return torch.sigmoid(self.logits(x, teams))
 
     def forward(self, obs: Tensor) -> Tensor:
         """obs (P, B, n_def, obs_dim) -> actions (P, B, n_def, 5)."""

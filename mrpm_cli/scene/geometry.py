@@ -29,8 +29,10 @@ def clip_norm(v: torch.Tensor, limit: torch.Tensor | float) -> torch.Tensor:
 # the innermost axis, where torch's CPU kernels vectorise (10-30x faster than (B, ..., 2)).
 
 def cnorm(v: torch.Tensor) -> torch.Tensor:
-    """|v| of component-first vectors (2, ...) -> (...)."""
-    return torch.sqrt(v[0] * v[0] + v[1] * v[1])
+    """|v| of component-first vectors (2, ...) -> (...): sqrt(x x + y y), both squares in
+    one op."""
+    sq = v * v
+    return torch.sqrt(sq[0] + sq[1])
 
 
 def cunit(v: torch.Tensor, eps: float = 1e-12) -> torch.Tensor:

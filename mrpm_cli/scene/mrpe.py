@@ -102,6 +102,9 @@ class MRPE:
         eye = torch.eye(n, device=self.device, dtype=dtype)
         self._not_self = (1 - eye)[:, :, None]  # (N, N, 1)
         self._int_not_self = self._not_self[nd:]  # (M, N, 1)
+        # the action values whose difference is each acceleration component: right - left, up - down
+        self._plus = torch.tensor([3, 0], device=self.device)
+        self._minus = torch.tensor([2, 1], device=self.device)
         self._v_max = torch.tensor([cfg.def_v_max] * nd + [cfg.int_v_max] * self.n_int,
                                    device=self.device, dtype=dtype)[:, None]  # (N, 1)
 
@@ -236,7 +239,7 @@ class MRPE:
     def _defender_accel(self, actions: torch.Tensor) -> torch.Tensor:
         """(B, n_def, 5) actions -> (2, n_def, B): a_max * (right - left, up - down), clipped."""
         a = actions.to(self.dtype).permute(2, 1, 0)  # (5, n_def, B)
-        acc = torch.stack([a[3] - a[2], a[0] - a[1]], 0) * self.cfg.def_a_max
+        acc = (a.index_select(0, self._plus) - a.index_select(0, self._minus)) * self.cfg.def_a_max
         return cclip_norm(acc, self.cfg.def_a_max)
 
     def _intruder_accel(self, state: SceneState, p0: torch.Tensor, v0: torch.Tensor,
@@ -260,8 +263,7 @@ class MRPE:
         contribute zeros."""
         nd, n, dtype = self.n_def, self.n, self.dtype
         run = running.to(dtype)  # (N, B)
-        kin = torch.stack([pos[0] / self.cfg.arena, pos[1] / self.cfg.arena,
-                           vel[0] / self.cfg.def_v_max, vel[1] / self.cfg.def_v_max])  # (4, N, B)
+        kin = torch.cat([pos / self.cfg.arena, vel / self.cfg.def_v_max])  # (4, N, B)
         own = kin[:, :nd]  # (4, n_def, B)
         others = self._others.T  # (N-1, n_def)
         other_run = run[others]  # (N-1, n_def, B)

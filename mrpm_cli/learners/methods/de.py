@@ -62,10 +62,12 @@ class DELearner:
     def act(self, x: Tensor, frame: Tensor | None, state, obs) -> Tensor:
         """Every parent's and trial's actions, noise-free, on its own episodes' inputs
         (team-major rows: the episodes of team p are rows [p B', (p+1) B'))."""
+        return self.actors.to_world(self.own_actions(x), frame)
+
+    def own_actions(self, x: Tensor) -> Tensor:
+        """``act`` in each actor's own frame (before ``to_world``): (B, n_def, 5)."""
         teams = self.actors.n_teams
-        shape = (teams, x.shape[0] // teams) + x.shape[1:]
-        a = self.actors.act(x.reshape(shape),
-                            None if frame is None else frame.reshape(shape[:3] + frame.shape[-1:]))
+        a = self.actors.own_actions(x.reshape((teams, x.shape[0] // teams) + x.shape[1:]))
         return a.reshape(x.shape[0], *a.shape[2:])
 
     def learn(self, played: Played) -> tuple[dict[str, float | Tensor], int]:

@@ -54,8 +54,12 @@ class MADDPGLearner:
         return fresh
 
     def policy(self) -> Act:
-        noise = self.pg.noise_scales(self.fresh_episodes, self.generator)
+        noise = self.noise_scales()
         return lambda x, frame, state, obs: self.pg.explore(x, frame, self.generator, noise)
+
+    def noise_scales(self) -> Tensor | float:
+        """This generation's exploration stds (drawn once, before its first step)."""
+        return self.pg.noise_scales(self.fresh_episodes, self.generator)
 
     def learn(self, played: Played) -> tuple[dict[str, float | Tensor], int]:
         self.remember(played)

@@ -53,13 +53,14 @@ class MRPMLearner:
 
     def policy(self) -> Act:
         cut = self.population.n_episodes
-        population, pg = self.population.policy(), self.pg.policy()
+        population, pg, gen = self.population, self.pg.pg, self.pg.generator
+        noise = self.pg.noise_scales()
 
         def act(x: Tensor, frame: Tensor | None, state, obs) -> Tensor:
-            part = lambda rows: None if frame is None else frame[rows]  # noqa: E731
-            # the accel actors read neither the state nor the observations
-            return torch.cat([population(x[:cut], part(slice(None, cut)), None, obs[:cut]),
-                              pg(x[cut:], part(slice(cut, None)), None, obs[cut:])])
+            # the accel actors read neither the state nor the observations; both parts' own
+            # frame commands go to the world frame in one pass (the same values per row)
+            own = torch.cat([population.own_actions(x[:cut]), pg.explore_own(x[cut:], gen, noise)])
+            return population.actors.to_world(own, frame)
 
         return act
 
