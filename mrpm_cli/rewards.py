@@ -13,7 +13,7 @@ from typing import NamedTuple
 import torch
 
 from .config import RewardConfig, SceneConfig
-from .scene.geometry import cnearest, cnorm
+from .scene.geometry import cnearest, cnorm, constant
 
 # variant -> the terms it adds up; "sharp" is S_v at the event's own step (MRPM-u).
 VARIANTS: dict[str, tuple[str, ...]] = {
@@ -55,8 +55,7 @@ def usual_reward(pos: torch.Tensor, running: torch.Tensor, arrived: torch.Tensor
     damaged = (1 - int_run) * (~arrived.T).to(dt)
     region = (int_run * to_center + damaged).mean(0)  # (B,)
     d_dd = cnorm(p[:, None, :nd] - p[:, :nd, None])  # (n_def, n_def, B)
-    eye = torch.eye(nd, dtype=dt, device=pos.device)[:, :, None]
-    close = run[None, :nd] * (1 - eye) * (d_dd <= scene.d_nei).to(dt)
+    close = run[None, :nd] * constant("off_diagonal", nd, dt, pos.device) * (d_dd <= scene.d_nei).to(dt)
     crowd = (close * (1 - d_dd / scene.d_nei) ** 2).sum(1)  # (n_def, B)
     return (pursue + region - crowd).T
 
@@ -71,7 +70,7 @@ def step_sharp_values(nearest: torch.Tensor, intercepted_by: torch.Tensor,
     m = scene.n_int
     # batch-last (the scene's storage; torch vectorises over the innermost batch axis)
     near = nearest.T[:, None, :]  # (n_def, 1, B)
-    is_near = torch.arange(m, device=nearest.device)[None, :, None] == near  # (n_def, M, B)
+    is_near = constant("slots", m, torch.int64, nearest.device)[None, :, None] == near  # (n_def, M, B)
     arr = arrived.T[None]  # (1, M, B)
     n_near = (arr & is_near).sum(1)
     n_other = arr.sum(1) - n_near

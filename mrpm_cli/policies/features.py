@@ -79,6 +79,8 @@ class ObservationFeatures(nn.Module):
         scale = torch.ones(self.n_agents, 2, device=device)
         scale[1:, 0] = float(rel_pos_scale)
         self.register_buffer("_scale", scale[None, :, :, None], persistent=False)
+        earlier = torch.ones(n_int, n_int, dtype=torch.bool, device=device).tril(-1)[:, :, None]
+        self.register_buffer("_earlier", earlier, persistent=False)  # [j, k]: k < j
         self.intercept = intercept  # the scene whose speeds and sizes the times use
         others = 2 * (self.n_agents - 1)
         self.flat_dim = (self.obs_dim + (others * POLAR if self.polar_inputs else 0)
@@ -279,8 +281,7 @@ class ObservationFeatures(nn.Module):
         """``_intruder_key`` (n_int, R) -> each intruder's place (n_int, R) when ordered by
         distance, running ones first, ties by slot."""
         before = key[None, :] < key[:, None]  # [j, k]: intruder k comes before j
-        ties = (key[None, :] == key[:, None]) & torch.ones(
-            self.n_int, self.n_int, dtype=torch.bool, device=key.device).tril(-1)[:, :, None]
+        ties = (key[None, :] == key[:, None]) & self._earlier  # an earlier slot first
         return (before | ties).sum(1)
 
 

@@ -5,7 +5,26 @@ Batch-first helpers take 2-vectors on a last axis of size 2; component-first one
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import torch
+
+
+@lru_cache(maxsize=64)
+def constant(kind: str, n: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """A small constant tensor, made once (outside inference mode, so that it serves every
+    mode) instead of every step: ``countdown`` n..1, ``slots`` 0..n-1, ``off_diagonal``
+    1 - I (n, n, 1), ``upper_pairs`` the (2, n(n-1)/2) index pairs i < j."""
+    with torch.inference_mode(False):
+        if kind == "countdown":
+            return torch.arange(n, 0, -1, device=device, dtype=dtype)
+        if kind == "slots":
+            return torch.arange(n, device=device, dtype=dtype)
+        if kind == "off_diagonal":
+            return (1 - torch.eye(n, device=device, dtype=dtype))[:, :, None]
+        if kind == "upper_pairs":
+            return torch.triu_indices(n, n, 1, device=device)
+    raise ValueError(f"unknown constant {kind!r}")
 
 
 def norm2(v: torch.Tensor, keepdim: bool = False) -> torch.Tensor:
@@ -57,7 +76,7 @@ def cswept_min_distance(p0: torch.Tensor, p1: torch.Tensor) -> torch.Tensor:
     the pairs i < j are computed.
     """
     n = p0.shape[1]
-    iu, ju = torch.triu_indices(n, n, 1, device=p0.device)
+    iu, ju = constant("upper_pairs", n, torch.int64, p0.device)
     r0 = p0[:, ju] - p0[:, iu]  # (2, P, B)
     dr = p1[:, ju] - p1[:, iu] - r0
     dd = dr[0] * dr[0] + dr[1] * dr[1]
@@ -75,7 +94,7 @@ def first_argmin(d: torch.Tensor, dim: int) -> torch.Tensor:
     k = d.shape[dim]
     shape = [1] * d.dim()
     shape[dim] = k
-    rank = torch.arange(k, 0, -1, device=d.device, dtype=d.dtype).reshape(shape)  # k..1
+    rank = constant("countdown", k, d.dtype, d.device).reshape(shape)  # k..1
     best = (d == d.amin(dim, keepdim=True)).to(d.dtype) * rank
     return (k - best.amax(dim)).to(torch.int64)
 

@@ -103,6 +103,7 @@ class MRPE:
         self._not_self = (1 - eye)[:, :, None]  # (N, N, 1)
         self._int_not_self = self._not_self[nd:]  # (M, N, 1)
         # the action values whose difference is each acceleration component: right - left, up - down
+        self._slots = torch.arange(nd, device=self.device)[:, None, None]  # (n_def, 1, 1)
         self._plus = torch.tensor([3, 0], device=self.device)
         self._minus = torch.tensor([2, 1], device=self.device)
         self._v_max = torch.tensor([cfg.def_v_max] * nd + [cfg.int_v_max] * self.n_int,
@@ -215,7 +216,7 @@ class MRPE:
         running = run0 & ~done_now
         vel = vel * (~done_now).to(dtype)
 
-        credit = (credited[None] == torch.arange(nd, device=self.device)[:, None, None]) \
+        credit = (credited[None] == self._slots) \
             & intercepted[None]  # (n_def, M, B)
         n_new = credit.sum(1)  # (n_def, B)
         n_intercepts = state.n_intercepts.T + n_new
