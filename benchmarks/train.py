@@ -161,7 +161,8 @@ def time_rollout(cfg, B: int = 1024, steps: int = 50) -> dict:
                     act = pg.explore(x, fr, gen)
             state, obs, _ = env.step(state, act)
 
-    t = {m: _best(lambda: run(m), 2) for m in ("bare", "inputs", "policy")}
+    with torch.inference_mode():  # as play() runs them
+        t = {m: _best(lambda: run(m), 2) for m in ("bare", "inputs", "policy")}
     rate = {m: B * steps / v for m, v in t.items()}
     return {"episodes": B, "bare_steps_s": rate["bare"], "inputs_steps_s": rate["inputs"],
             "policy_steps_s": rate["policy"], "policy_over_bare": rate["policy"] / rate["bare"]}
