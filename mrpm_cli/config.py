@@ -274,6 +274,9 @@ class PPOConfig:
     # frozen, and a behaviour-cloning term toward the starting team, its weight bc_coef
     # times bc_decay per iteration after the warm-up
     init_from: str = ""
+    # what PPO maximises: "variant", the run's reward (reward.variant); "success", 1 at each
+    # defender's last step of a won episode (Definition 1), else 0: SR itself
+    reward: str = "variant"
     critic_warmup: int = 0
     bc_coef: float = 0.0
     bc_decay: float = 1.0
@@ -290,6 +293,8 @@ class PPOConfig:
         for name in ("value_clip", "value_coef", "entropy_coef", "grad_clip", "target_kl"):
             _require(getattr(self, name) >= 0, f"ppo.{name} must not be negative")
         _require(-5 <= self.init_log_std <= 2, "ppo.init_log_std must be in [-5, 2]")
+        _require(self.reward in ("variant", "success"),
+                 f"ppo.reward must be 'variant' or 'success', not {echo(repr(self.reward))}")
         _require(self.critic_warmup >= 0, "ppo.critic_warmup must not be negative")
         _require(self.bc_coef >= 0, "ppo.bc_coef must not be negative")
         _require(0 < self.bc_decay <= 1, "ppo.bc_decay must be in (0, 1]")

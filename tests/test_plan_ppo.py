@@ -122,3 +122,25 @@ def test_a_start_with_other_network_settings_is_refused_in_one_line(tmp_path, ca
 def test_settings_plan_ppo_cannot_train_are_refused(sets, words):
     with pytest.raises(ConfigError, match=words):
         build_config("smoke", overrides=sets)
+
+
+def test_the_success_reward_is_one_at_each_defenders_last_step_of_a_won_episode():
+    """Episode 0 won: 1 at defender 0's last live step (3) and defender 1's (2); episode
+    1 lost: all zeros."""
+    from types import SimpleNamespace
+
+    from mrpm_cli.learners.methods.ppo import PPOLearner
+
+    cfg = build_config("smoke", overrides=["train.method=ippo", "ppo.reward=success"])
+    learner = PPOLearner.__new__(PPOLearner)
+    learner.cfg = cfg
+    live = torch.tensor([[[1, 1], [1, 1], [1, 1], [1, 0]],
+                         [[1, 1], [1, 1], [0, 0], [0, 0]]], dtype=torch.bool)
+    played = SimpleNamespace(results=SimpleNamespace(
+        terms=SimpleNamespace(usual=torch.zeros(2, 4, 2)), success=torch.tensor([True, False])))
+    r = learner._rewards(played, live)
+    expected = torch.zeros(2, 4, 2)
+    expected[0, 3, 0] = expected[0, 2, 1] = 1.0
+    assert torch.equal(r, expected)
+    with pytest.raises(ConfigError, match="ppo.reward"):
+        build_config("smoke", overrides=["train.method=ippo", "ppo.reward=wins"])

@@ -129,7 +129,7 @@ class PPOLearner:
         needed = torch.cat([rows, none], 1) | torch.cat([none, rows], 1)  # (B, K+1)
         values = x.new_zeros(x.shape[:-1])  # (B, K+1, n_def)
         values[needed] = self.ppo.values(x[needed])
-        reward = variant_reward(terms, self.cfg.reward.variant)
+        reward = self._rewards(played, live)
         adv, ret = gae(reward, values, rec.terminal, live, p.gamma, p.gae_lambda)
         xs = x[:, :-1][rows]
         with torch.no_grad():
@@ -140,6 +140,16 @@ class PPOLearner:
             with torch.no_grad():
                 batch["start_p"] = torch.softmax(self.start.mean(xs), -1)
         return batch
+
+    def _rewards(self, played: Played, live: Tensor) -> Tensor:
+        """The rewards PPO maximises (B, K, n_def): the configured variant's, or with
+        ppo.reward success 1 at each defender's last live step of a won episode."""
+        terms = played.results.terms
+        if self.cfg.ppo.reward == "variant":
+            return variant_reward(terms, self.cfg.reward.variant)
+        after = torch.cat([live[:, 1:], torch.zeros_like(live[:, :1])], 1)
+        last = live & ~after
+        return (last & played.results.success[:, None, None]).to(terms.usual.dtype)
 
     def learning_rate(self, generation: int, env_steps: int) -> float:
         """ppo.lr, annealed linearly to 0 over the run's budget with ppo.anneal_lr: the
