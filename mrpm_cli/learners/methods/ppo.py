@@ -86,7 +86,7 @@ class PPOLearner:
         from dataclasses import asdict
         from pathlib import Path
 
-        from ...runs.training import best_team_actors
+        from ...runs.teams import best_team_actors
         from ..ppo import PlanActor
 
         src, team = best_team_actors(Path(run), self.ppo.actor.team.device, case=self.cfg.scene.case)
