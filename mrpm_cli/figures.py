@@ -17,9 +17,9 @@ GROUP_BY = ("auto", "method", "variant", "run")
 X_AXES = {"generation": "generation", "env_steps": "environment steps",
           "wall_time": "wall-clock minutes"}
 # each panel: the first of its columns that a run has (the population's, else the gradient
-# learner's episodes), and its title
-PANELS = ((("pop_reward_full", "pg_reward_full"), "(a) team reward $R_T$"),
-          (("pop_fitness_max", "pg_fitness"), "(b) best team fitness $F_T$"),
+# learner's episodes, else DAgger's), and its title
+PANELS = ((("pop_reward_full", "pg_reward_full", "dagger_reward_full"), "(a) team reward $R_T$"),
+          (("pop_fitness_max", "pg_fitness", "dagger_fitness"), "(b) best team fitness $F_T$"),
           (("test_success_rate",), "(c) test success rate"))
 METHOD_LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
                  "mappo": "MAPPO", "ippo": "IPPO", "dagger": "DAgger (plan)"}
