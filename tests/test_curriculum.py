@@ -13,6 +13,7 @@ from mrpm_cli.config import ConfigError, StageConfig, build_config
 from mrpm_cli.learners.curriculum import moves_on, slot_index, take_slots
 from mrpm_cli.learners.trainer import Trainer
 from mrpm_cli.policies.networks import TeamActors, resize_teams
+from test_learners import RandomWalk
 from train_runs import assert_same, metrics, train, train_resume
 
 # the smoke preset on the entity encoder (small embeddings), 2v3 as the run's case, in
@@ -47,41 +48,20 @@ def test_slots_by_hand():
     assert resize_teams(teams, 2, 3).tolist() == [[1, 2, 3, 4, 1, 2], [5, 6, 7, 8, 5, 6]]
 
 
-class Walker:
-    """A toy learner: one team, nudged after every generation; a stage change resizes it."""
+class Walker(RandomWalk):
+    """test_learners' toy learner, whose stage change resizes its team."""
 
-    columns = {"walk_step": "the norm of this generation's nudge"}
-    records = False
+    columns = {"walk_step": RandomWalk.columns["walk_step"]}
     fresh_episodes = 2
 
-    def __init__(self, cfg, device, features, generator):
-        self.generator = generator
-        self.actors = TeamActors.from_config(1, cfg.scene, cfg.net, device, generator, features)
-
-    def episode_seeds(self, fresh):
-        return fresh
-
-    def policy(self):
-        return lambda x, frame, state, obs: self.actors.act(x[None], frame[None])[0]
-
     def learn(self, played):
-        nudge = 0.01 * torch.randn(self.actors.flat().shape, generator=self.generator)
-        self.actors.load_flat(self.actors.flat() + nudge)
-        return {"walk_step": float(nudge.norm())}, 0
-
-    def candidates(self):
-        return self.actors.flat()
+        row, steps = super().learn(played)
+        return {"walk_step": row["walk_step"]}, steps
 
     def next_stage(self, cfg, features):
         team = resize_teams(self.actors.flat(), self.actors.n_def, cfg.scene.n_def)
         self.actors = TeamActors.from_config(1, cfg.scene, cfg.net, features=features)
         self.actors.load_flat(team)
-
-    def state_dict(self):
-        return {"walk_team": self.actors.flat()}
-
-    def load_state_dict(self, state):
-        self.actors.load_flat(state["walk_team"])
 
 
 def test_stage_switches_in_the_loop_by_hand(monkeypatch):
