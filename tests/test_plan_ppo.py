@@ -144,3 +144,12 @@ def test_the_success_reward_is_one_at_each_defenders_last_step_of_a_won_episode(
     assert torch.equal(r, expected)
     with pytest.raises(ConfigError, match="ppo.reward"):
         build_config("smoke", overrides=["train.method=ippo", "ppo.reward=wins"])
+
+
+def test_the_plan_ppo_preset_needs_its_start_and_is_the_recipe_measured(tmp_path):
+    with pytest.raises(ConfigError, match="set ppo.init_from"):
+        build_config("2v3-plan-ppo")
+    cfg = build_config("2v3-plan-ppo", overrides=[f"ppo.init_from={tmp_path}"])
+    assert (cfg.train.method, cfg.net.action, cfg.ppo.reward, cfg.ppo.bc_coef, cfg.ppo.bc_decay,
+            cfg.ppo.critic_warmup) == ("mappo", "plan", "success", 0.3, 1.0, 8)
+    assert cfg.net == build_config("2v3-plan").net  # the DAgger preset's networks: a start fits
