@@ -201,12 +201,16 @@ class PlanActor(nn.Module):
         return -(logp.exp() * logp).sum(-1)
 
     def sample(self, x: Tensor, generator: torch.Generator) -> Tensor:
-        """Class indices (B, n_def) drawn on inputs x (B, n_def, F) (Gumbel-max)."""
+        """Class indices (B, n_def) drawn on inputs x (B, n_def, F)."""
         with torch.no_grad():
-            logits = self.mean(x)
-            u = torch.rand(logits.shape, generator=generator, device=generator.device)
-            gumbel = -torch.log(-torch.log(u.to(logits.device).clamp(min=1e-20)))
-            return (logits + gumbel).argmax(-1)
+            return self.draw(self.mean(x), generator)
+
+    @staticmethod
+    def draw(logits: Tensor, generator: torch.Generator) -> Tensor:
+        """Class indices drawn from masked logits (Gumbel-max)."""
+        u = torch.rand(logits.shape, generator=generator, device=generator.device)
+        gumbel = -torch.log(-torch.log(u.to(logits.device).clamp(min=1e-20)))
+        return (logits + gumbel).argmax(-1)
 
     @torch.no_grad()
     def team_flat(self) -> Tensor:

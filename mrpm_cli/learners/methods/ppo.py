@@ -18,14 +18,18 @@ are still poor (Nair et al. 2018, Kickstarting).
 
 from __future__ import annotations
 
+from dataclasses import asdict
+from pathlib import Path
+
 import torch
 from torch import Tensor
 
 from ...config import Config, ConfigError
 from ...policies.features import ObservationFeatures
 from ...policies.plan import PlanCommands
+from ...runs.teams import best_team_actors
 from ...rewards import variant_reward
-from ..ppo import PPO
+from ..ppo import PPO, PlanActor
 from ..protocol import Act, Played, episode_columns, episode_metrics
 from ..returns import gae
 
@@ -72,23 +76,21 @@ class PPOLearner:
         self._samples = []
 
         def act(x: Tensor, frame: Tensor | None, state, obs) -> Tensor:
+            if self.plan is not None:  # the masked logits once: the draw and who is open
+                with torch.no_grad():
+                    logits = self.ppo.actor.mean(x)
+                    k = PlanActor.draw(logits, self.generator)
+                self._samples.append(k)
+                open_ = (logits > PlanActor.MASKED).any(-1)
+                return self.plan.fly(state, *self.plan.decode(k, open_, obs))
             u = self.ppo.actor.sample(x, self.generator)
             self._samples.append(u)
-            if self.plan is not None:
-                running = self.features.intruder_running(x).any(-1)
-                return self.plan.fly(state, *self.plan.decode(u, running, obs))
             return self.features.commands.to_world(torch.sigmoid(u), frame)
 
         return act
 
     def _started_from(self, run: str):
         """Load x* of the run folder ``run`` into the actors; a frozen copy of them."""
-        from dataclasses import asdict
-        from pathlib import Path
-
-        from ...runs.teams import best_team_actors
-        from ..ppo import PlanActor
-
         src, team = best_team_actors(Path(run), self.ppo.actor.team.device, case=self.cfg.scene.case)
         theirs, ours = asdict(src.net), asdict(self.cfg.net)
         for key in ours:
