@@ -270,10 +270,13 @@ class PPOConfig:
     share_actor: bool = True  # one actor for all defenders, told its slot (else one per defender)
     value_norm: bool = True  # the critics learn returns standardised by running statistics
     # plan-level actors (net.action plan; learners/methods/ppo.py): a run folder whose x*
-    # starts the actors ("": a fresh start), iterations of critics alone with the actors
-    # frozen, and a behaviour-cloning term toward the starting team, its weight bc_coef
-    # times bc_decay per iteration after the warm-up
+    # starts the actors ("": a fresh start), or "preset:NAME", a run of that preset with this
+    # run's seed trained first in RUN/start/ (runs/training.py; init_minutes > 0 its
+    # train.max_minutes); iterations of critics alone with the actors frozen, and a
+    # behaviour-cloning term toward the starting team, its weight bc_coef times bc_decay
+    # per iteration after the warm-up
     init_from: str = ""
+    init_minutes: float = 0.0
     # what PPO maximises: "variant", the run's reward (reward.variant); "success", 1 at each
     # defender's last step of a won episode (Definition 1), else 0: SR itself
     reward: str = "variant"
@@ -300,6 +303,10 @@ class PPOConfig:
         _require(0 < self.bc_decay <= 1, "ppo.bc_decay must be in (0, 1]")
         _require(self.bc_coef == 0 or self.init_from,
                  "ppo.bc_coef clones the team ppo.init_from starts from: set ppo.init_from")
+        _require(self.init_minutes >= 0, "ppo.init_minutes must not be negative")
+        _require(self.init_minutes == 0 or self.init_from.startswith(START_PRESET),
+                 f"ppo.init_minutes is the budget of a start ppo.init_from {START_PRESET}NAME "
+                 f"trains: set ppo.init_from {START_PRESET}NAME")
 
 
 @dataclass(frozen=True)
@@ -509,6 +516,7 @@ class Config:
         _require(not self.dagger.student_first or self.net.decision_every == 1,
                  "dagger.student_first simulates a student that decides every step: it needs "
                  "net.decision_every 1")
+        start_config(self)  # a start from a preset: that preset checked too
         return self
 
     def to_dict(self) -> dict[str, Any]:
@@ -739,6 +747,39 @@ def build_config(preset: str | Path | None = None, case: str | None = None,
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
     return cfg.validate()
+
+
+START_PRESET = "preset:"  # ppo.init_from's prefix for a start the run trains itself,
+START = "start"  # in this folder inside the run's (runs/training.py)
+
+
+def start_config(cfg: Config) -> Config | None:
+    """The config of the run that ``ppo.init_from preset:NAME`` trains before ``cfg``'s:
+    preset NAME with ``cfg``'s seed (and ``ppo.init_minutes`` as its train.max_minutes);
+    None when the run starts otherwise. ConfigError for a start that is not a plan-level
+    team of the same case, or that would itself train a start."""
+    spec = cfg.ppo.init_from
+    if not spec.startswith(START_PRESET):
+        return None
+    name = spec[len(START_PRESET):].strip()
+    where = f"ppo.init_from {echo(spec)}"
+    _require(bool(name), f"{where}: name a preset after {START_PRESET!r}")
+    try:
+        start = load_preset(name)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    _require(not start.ppo.init_from.startswith(START_PRESET),
+             f"{where}: that preset trains a start of its own (one start at most)")
+    sets = [f"train.seed={cfg.train.seed}"] + (
+        [f"train.max_minutes={cfg.ppo.init_minutes}"] if cfg.ppo.init_minutes > 0 else [])
+    try:
+        start = build_config(name, None, sets)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    _require(start.scene.case == cfg.scene.case and start.net.action == "plan",
+             f"{where}: its team plays {start.scene.case} with net.action "
+             f"{start.net.action}, this run {cfg.scene.case} with plan")
+    return start
 
 
 def with_eval(cfg: Config, episodes: int | None = None, seed: int | None = None) -> Config:

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import names
-from .config import ConfigError, SceneConfig
+from .config import START, ConfigError, SceneConfig
 from .errors import echo
 from .paths import atomic_write, check_path, check_writable
 
@@ -80,7 +80,8 @@ def find_runs(paths) -> list[Path]:
         if not path.is_dir():
             raise ConfigError(f"{echo(path)} is a file, not a run or sweep folder")
         runs = {path} if _is_run(path) else {
-            m.parent for m in path.rglob("metrics.h5") if _is_run(m.parent)}
+            m.parent for m in path.rglob("metrics.h5") if _is_run(m.parent)
+            and not (m.parent.name == START and _is_run(m.parent.parent))}  # a run's start
         if not runs:
             raise ConfigError(f"{echo(path)} holds no training run (no folder with config.yaml "
                               "and metrics.h5)")
@@ -89,13 +90,19 @@ def find_runs(paths) -> list[Path]:
 
 
 def _read_metrics(run_dir: Path) -> tuple[dict, dict]:
-    """A run's columns (today's names, ``runs/metrics.py``) and attributes."""
+    """A run's columns (today's names, ``runs/metrics.py``) and attributes; a run that
+    trained its start first (``ppo.init_from preset:NAME``) has the start's rows first."""
     from .runs.metrics import read_metrics
 
-    try:
-        cols, attrs = read_metrics(run_dir / "metrics.h5")
-    except OSError:
-        raise ConfigError(f"{run_dir}/metrics.h5 is corrupt or unreadable") from None
+    def read(path: Path) -> tuple[dict, dict]:
+        try:
+            return read_metrics(path)
+        except OSError:
+            raise ConfigError(f"{path} is corrupt or unreadable") from None
+
+    cols, attrs = read(run_dir / "metrics.h5")
+    if (run_dir / START / "metrics.h5").is_file():
+        cols = _after(read(run_dir / START / "metrics.h5")[0], cols)
     missing = ["/".join(choices) for choices, _ in PANELS if not set(choices) & set(cols)] + (
         [] if "generation" in cols and "env_steps" in cols else ["generation/env_steps"])
     if missing:
@@ -104,6 +111,24 @@ def _read_metrics(run_dir: Path) -> tuple[dict, dict]:
     in_sweep = run_dir.parent.name == "runs" and run_dir.parent.parent.name
     name = f"{run_dir.parent.parent.name}/{run_dir.name}" if in_sweep else run_dir.name
     return cols, attrs | {"run": name}
+
+
+def _after(first: dict, then: dict) -> dict:
+    """The rows of ``first`` and then of ``then`` (a column one lacks, or has in another
+    shape, is NaN there), the generations of ``then`` counted on after ``first``'s."""
+    n0, n1 = len(first["generation"]), len(then["generation"])
+
+    def part(cols: dict, n: int, key: str, like: np.ndarray) -> np.ndarray:
+        have = np.asarray(cols[key], float) if key in cols else None
+        return have if have is not None and have.shape[1:] == like.shape[1:] else np.full(
+            (n, *like.shape[1:]), np.nan)
+
+    out = {}
+    for key in dict.fromkeys([*then, *first]):
+        like = np.asarray(then[key] if key in then else first[key])
+        out[key] = np.concatenate([part(first, n0, key, like), part(then, n1, key, like)])
+    out["generation"][n0:] += float(first["generation"][-1]) + 1 if n0 else 0.0
+    return out
 
 
 def run_label(attrs: dict, group_by: str, with_case: bool = False) -> str:

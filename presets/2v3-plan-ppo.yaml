@@ -1,11 +1,11 @@
-# 2v3, plan-level actions, RL after DAgger (issue 41, design 2; docs/learners.md): PPO on the
-# plan-level team of a 2v3-plan DAgger run, which --set ppo.init_from=RUN names:
-#   mrpm train --preset 2v3-plan --out runs/2v3-plan-s0 --set train.max_minutes=33
-#   mrpm train --preset 2v3-plan-ppo --set ppo.init_from=runs/2v3-plan-s0
+# 2v3, plan-level actions, RL after DAgger (issue 41, design 2; docs/learners.md): the
+# 2v3-plan DAgger run first (33 minutes, into RUN/start/, with this run's seed), then PPO on
+# its team, 75 minutes in all:
+#   mrpm train --preset 2v3-plan-ppo --out runs/2v3-plan-ppo-s0
 # MAPPO on SR itself (ppo.reward success), critics warmed up 8 iterations with the actors
-# frozen, then a constant behaviour-cloning weight toward the start. Measured (seed 0,
-# results/plan-trials/): 94.62 % held-out over 10^4 episodes after 33 + 42 minutes on the
-# busy 2-core machine, +0.83 points over assign on the same episodes (p = 0.004).
+# frozen, then a constant behaviour-cloning weight toward the start. Measured (seed 0, its
+# DAgger start trained apart, results/plan-trials/): 94.71 % held-out over 10^5 episodes
+# after 33 + 42 minutes on the busy 2-core machine, assign 93.79 % on the same episodes.
 scene:
   n_def: 2
   n_int: 3
@@ -58,14 +58,15 @@ ppo:
   target_kl: 0.02
   share_actor: false      # one network per defender, as DAgger trains them
   reward: success
-  init_from: ""           # set it: the DAgger run whose x* starts the actors
+  init_from: preset:2v3-plan  # the DAgger run trained first; or a run folder to start from
+  init_minutes: 33.0      # the DAgger start's train.max_minutes
   critic_warmup: 8
   bc_coef: 0.3
   bc_decay: 1.0
 train:
   method: mappo
   generations: 100000
-  max_minutes: 42.0       # with its DAgger start's 33: 75 of the issue's 2 hours of one core
+  max_minutes: 75.0       # the DAgger start's 33 included: 75 of the issue's 2 hours of one core
   episodes_per_team: 8    # unused by mappo (the case preset's value)
   test_every: 4
   test_episodes: 1000     # x* is chosen on these: 1,000 for a choice among near-equal teams

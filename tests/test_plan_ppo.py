@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -146,10 +147,98 @@ def test_the_success_reward_is_one_at_each_defenders_last_step_of_a_won_episode(
         build_config("smoke", overrides=["train.method=ippo", "ppo.reward=wins"])
 
 
-def test_the_plan_ppo_preset_needs_its_start_and_is_the_recipe_measured(tmp_path):
-    with pytest.raises(ConfigError, match="set ppo.init_from"):
-        build_config("2v3-plan-ppo")
-    cfg = build_config("2v3-plan-ppo", overrides=[f"ppo.init_from={tmp_path}"])
+def test_the_plan_ppo_preset_trains_its_dagger_start_first_and_is_the_recipe_measured():
+    """Run J's recipe: 2v3-plan's DAgger run for 33 minutes, then MAPPO, 75 in all."""
+    from mrpm_cli.config import start_config
+
+    cfg = build_config("2v3-plan-ppo")
     assert (cfg.train.method, cfg.net.action, cfg.ppo.reward, cfg.ppo.bc_coef, cfg.ppo.bc_decay,
-            cfg.ppo.critic_warmup) == ("mappo", "plan", "success", 0.3, 1.0, 8)
-    assert cfg.net == build_config("2v3-plan").net  # the DAgger preset's networks: a start fits
+            cfg.ppo.critic_warmup, cfg.train.max_minutes) == ("mappo", "plan", "success", 0.3,
+                                                              1.0, 8, 75.0)
+    start = start_config(build_config("2v3-plan-ppo", overrides=["train.seed=2"]))
+    assert start == build_config("2v3-plan", overrides=["train.seed=2", "train.max_minutes=33"])
+    assert cfg.net == start.net  # the DAgger preset's networks: the start fits
+
+
+
+def _start_preset(tmp_path):
+    """A 2-generation DAgger smoke preset file, for ``ppo.init_from preset:FILE``."""
+    from mrpm_cli.config import to_yaml
+
+    path = tmp_path / "start.yaml"
+    path.write_text(to_yaml(build_config("smoke", overrides=[*DAGGER, "train.generations=2"])))
+    return path
+
+
+def _sets(settings):
+    return [a for s in settings for a in ("--set", s)]
+
+
+def test_a_start_from_a_preset_is_trained_first_in_the_run_and_counted_in_it(tmp_path, capsys):
+    """``preset:FILE`` trains FILE's run with the run's seed in RUN/start, as ``mrpm train
+    --preset FILE --seed 3`` does apart; the run is then the run started from that one
+    (``ppo.init_from DIR``), its env steps and updates counted on from the start's. The
+    curves read the start's rows first, and a sweep's figures do not take the start for a
+    run of its own."""
+    from mrpm_cli.figures import _read_metrics, find_runs
+    from mrpm_cli.runs.teams import load_run_config
+    from train_runs import assert_same, metrics
+
+    path = _start_preset(tmp_path)
+    chained, apart, after = tmp_path / "chained", tmp_path / "apart", tmp_path / "after"
+    run = ["train.method=ippo", *PLAN, "ppo.critic_warmup=1", "train.seed=3"]
+    code, _, err = train([*_sets(run), "--set", f"ppo.init_from=preset:{path}", "-g", "2",
+                          "--out", str(chained)], capsys)
+    assert code == 0, err
+    assert load_run_config(chained).ppo.init_from == f"preset:{path}"
+    code, _, err = train(["--preset", str(path), "--seed", "3", "--out", str(apart)], capsys)
+    assert code == 0, err
+    assert_same(metrics(chained / "start"), metrics(apart))
+    code, _, err = train([*_sets(run), "--set", f"ppo.init_from={apart}", "-g", "2",
+                          "--out", str(after)], capsys)
+    assert code == 0, err
+    ours, theirs, start = metrics(chained), metrics(after), metrics(apart)
+    for counter in ("env_steps", "grad_updates"):
+        np.testing.assert_array_equal(ours.pop(counter) - start[counter][-1], theirs.pop(counter))
+    assert_same(ours, theirs)
+    cols, _ = _read_metrics(chained)
+    assert list(cols["generation"]) == [0, 1, 2, 3]
+    np.testing.assert_array_equal(cols["env_steps"][2:] - cols["env_steps"][1],
+                                  theirs_env := metrics(after)["env_steps"])
+    assert theirs_env[0] > 0
+    assert find_runs([tmp_path]) == sorted([chained, apart, after])
+
+
+def test_a_run_stopped_in_its_start_resumes_as_one_go(tmp_path, capsys):
+    """The start trained one of its two generations when the run stopped (its records
+    written, no checkpoint of its own): --resume trains the start on, then the run, to
+    the metrics of one go."""
+    from mrpm_cli.runs.folder import write_records
+    from train_runs import assert_same, metrics, train_resume
+
+    path = _start_preset(tmp_path)
+    sets = ["train.method=ippo", *PLAN, f"ppo.init_from=preset:{path}", "train.seed=3"]
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert train([*_sets(sets), "-g", "2", "--out", str(one)], capsys)[0] == 0
+    assert train(["--preset", str(path), "--seed", "3", "-g", "1", "--out", str(two / "start")],
+                 capsys)[0] == 0
+    write_records(two, build_config("smoke", overrides=[*sets, "train.generations=2"]), kind="train")
+    code, _, err = train_resume(two, 2, capsys)
+    assert code == 0, err
+    assert_same(metrics(one / "start"), metrics(two / "start"))
+    assert_same(metrics(one), metrics(two))
+
+
+def test_a_start_preset_that_cannot_start_the_run_is_refused(tmp_path):
+    sets = ["train.method=ippo", *PLAN]
+    with pytest.raises(ConfigError, match="no-such-preset"):
+        build_config("smoke", overrides=[*sets, "ppo.init_from=preset:no-such-preset"])
+    with pytest.raises(ConfigError, match="plays 2v3 with net.action accel"):
+        build_config("smoke", overrides=[*sets, "ppo.init_from=preset:2v3"])
+    with pytest.raises(ConfigError, match="ppo.init_minutes"):
+        build_config("smoke", overrides=[*sets, f"ppo.init_from={tmp_path}", "ppo.init_minutes=5"])
+    start = build_config("smoke", overrides=[*sets, f"ppo.init_from=preset:{_start_preset(tmp_path)}",
+                                             "ppo.init_minutes=5"])
+    from mrpm_cli.config import start_config
+
+    assert start_config(start).train.max_minutes == 5 and start_config(start).train.method == "dagger"

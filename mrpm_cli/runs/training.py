@@ -1,7 +1,10 @@
 """A training run in its folder: metrics, checkpoints, resume, the best team.
 
 The run folder holds ``config.yaml`` (the resolved config), ``command.txt``, ``meta.yaml``,
-``metrics.h5`` (one row per generation), ``checkpoints/gen-*.pt`` and ``best_team.pt``.
+``metrics.h5`` (one row per generation), ``checkpoints/gen-*.pt`` and ``best_team.pt``; a
+run whose ``ppo.init_from`` is ``preset:NAME`` also holds the run it starts from in
+``start/``, trained (or resumed) first, its env steps, updates and minutes counted in the
+run's.
 ``metrics.h5`` and checkpoints are written to temporary names and renamed, metrics first:
 a killed run leaves the last complete file of each, and a resume drops the metric rows of
 generations after its checkpoint, so no generation is ever recorded twice.
@@ -11,6 +14,7 @@ from __future__ import annotations
 
 import math
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Iterator
 
@@ -18,7 +22,7 @@ import numpy as np
 import torch
 import yaml
 
-from ..config import Config, ConfigError, to_yaml
+from ..config import START, Config, ConfigError, start_config, to_yaml
 from ..errors import echo
 from ..paths import save_torch
 from ..learners.trainer import Trainer
@@ -108,7 +112,10 @@ def new_run(cfg: Config, run_dir: Path) -> Iterator[Path]:
     if (Path(run_dir) / METRICS).exists() or list_checkpoints(Path(run_dir)):
         raise ConfigError(f"run folder {echo(run_dir)} already holds a run: resume it with "
                           f"--resume {echo(run_dir)}, or choose another --out")
-    with claim_folder(run_dir, "train", keep=lambda: bool(list_checkpoints(run_dir))) as d:
+    def started() -> bool:  # a checkpoint of the run, or of the start it trains first
+        return bool(list_checkpoints(run_dir) or list_checkpoints(Path(run_dir) / START))
+
+    with claim_folder(run_dir, "train", keep=started) as d:
         write_records(d, cfg, kind="train")
         yield d
 
@@ -124,15 +131,40 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
     its ``stop`` turns true."""
     views = (make_logger(logger, run_dir),) + ((watch,) if watch is not None else ())
     try:
-        return _train(cfg, run_dir, device, resume, quiet, views)
+        return _train(cfg, run_dir, device, resume, quiet, views, logger)
     finally:
         for view in views:
             view.close()
 
 
+def _train_start(cfg: Config, run_dir: Path, device: torch.device, quiet: bool,
+                 logger: str) -> tuple[Config, dict | None]:
+    """With ``ppo.init_from preset:NAME``: the start run in ``run_dir/start`` trained to its
+    end (made, resumed, or found finished), and ``cfg`` pointing at it, with the start's
+    result; else ``cfg`` and None."""
+    start_cfg = start_config(cfg)
+    if start_cfg is None:
+        return cfg, None
+    folder = Path(run_dir) / START
+    try:
+        if (folder / "config.yaml").is_file():
+            result = train(start_cfg, folder, device, resume=True, quiet=quiet, logger=logger)
+        else:
+            with new_run(start_cfg, folder):
+                result = train(start_cfg, folder, device, quiet=quiet, logger=logger)
+    except Stopped:
+        raise Stopped(f"stopped (SIGTERM) while training its start ({START}/), checkpointed: "
+                      f"continue with --resume {echo(shown_path(run_dir))}") from None
+    return replace(cfg, ppo=replace(cfg.ppo, init_from=str(folder))), result
+
+
 def _train(cfg: Config, run_dir: Path, device: torch.device, resume: bool, quiet: bool,
-           views) -> dict:
-    trainer = Trainer(cfg, device)
+           views, logger: str = "none") -> dict:
+    run_cfg, start = _train_start(cfg, run_dir, device, quiet, logger)
+    trainer = Trainer(run_cfg, device)
+    if start is not None:  # the run goes on from its start's totals (a resume loads its own)
+        trainer.env_steps, trainer.grad_updates = start["env_steps"], start["grad_updates"]
+        trainer.wall_time = start["wall_time"]
     log = MetricsLog(run_dir / METRICS, {"config": yaml.safe_dump(cfg.to_dict()),
                                          "method": cfg.train.method,
                                          "variant": cfg.reward.variant,
