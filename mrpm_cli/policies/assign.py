@@ -23,6 +23,7 @@ import torch
 from ..config import SceneConfig
 from ..scene.geometry import clip_norm, cnorm, norm2 as _norm, unit
 from .defenders import Scripted, recall
+from .teachers import refuse_in_learned_play
 from .intercept import (BIG as _BIG, accel_to_action, cdot, cunit, dot as _dot, fill as _fill,
                         intercept_time, intercept_time_cf, select)
 
@@ -407,6 +408,7 @@ class Assign(Scripted):
         them in another order, flies the same."""
         if self.controller_only:
             raise ValueError("assign: a controller-only assign flies given choices only")
+        refuse_in_learned_play("assign")
         cfg = self.cfg
         vm, am = cfg.def_v_max, cfg.def_a_max
         dp, dv, dalive, ip, iv, irun = self._split(state)

@@ -29,6 +29,7 @@ from ..scene.mrpe import MRPE, SceneState, select_episodes
 from ..scene.rollout import play
 from .assign import Assign, Decision
 from .defenders import Scripted, recall
+from .teachers import refuse_in_learned_play
 
 __all__ = ["Label", "Lookahead", "simulation_seeds"]
 
@@ -119,6 +120,7 @@ class Lookahead(Scripted):
         """The decision per defender at these states (any step, any policy's rollout): the
         variant that wins in simulation from here, played from here as from a fresh start
         (no memory of earlier steps), and its decision at this step."""
+        refuse_in_learned_play("lookahead")
         fresh = [Assign(self.cfg, **s) for s in self.settings]
         choice, wins = self._plan(state, fresh, torch.full_like(state.seeds, -1))
         target, hold, accel = _grouped(choice, state, lambda v, part, rows: _fields(
@@ -131,6 +133,7 @@ class Lookahead(Scripted):
         one batch, copy v of an episode on the seed ``simulation_seeds(seed) ^ (v << 48)``:
         whether each wins (V, B), and each variant's decision at this step, target and
         hold radius (V, B, n_def)."""
+        refuse_in_learned_play("lookahead")
         env = self._env(state.pos)
         b, n = state.seeds.shape[0], len(self.settings)
         dev = state.seeds.device

@@ -42,6 +42,7 @@ from torch import nn
 from ..config import NetConfig, SceneConfig
 from .features import ObservationFeatures
 from .frames import clipped_command, rotate
+from .teachers import learned_team_plays
 
 __all__ = ["ACT_DIM", "Critics", "StackedEntityNet", "StackedMLP", "TeamActors", "compose_flat",
            "make_target", "own_action_inputs", "population_policy", "resize_teams",
@@ -523,11 +524,11 @@ def team_policy(actors: TeamActors, team_index: int) -> Callable[[object, Tensor
     """Team ``team_index`` of ``actors`` as a scene policy: ``policy(state, obs)`` with obs
     (B, n_def, obs_dim) -> actions (B, n_def, 5), deterministic, no gradients. The actors see
     only their observations; the state is read only by a plan-level action's fixed
-    controller (``plan.py``). Reads the live weights, so
-    it follows later updates of ``actors``."""
+    controller (``plan.py``); no teacher may decide inside it (``teachers.py``). Reads the
+    live weights, so it follows later updates of ``actors``."""
 
     def policy(state: object, obs: Tensor) -> Tensor:
-        with torch.no_grad():
+        with torch.no_grad(), learned_team_plays():
             if actors.plan is not None:
                 return actors.scene_actions(state, obs[None], slice(team_index, team_index + 1))[0]
             return actors.forward_team(obs, team_index)
