@@ -75,3 +75,20 @@ done
 mrpm compare --case 2v3 --case 3v5 --methods lookahead --seeds 1 --jobs 2 --threads 1 -q \
     --out results/ceiling
 mrpm compare --case 2v3 --methods assign --seeds 1 --jobs 1 --threads 1 -q --out results/assign-tuned
+
+# 6. Beyond Table 4's presets: the recipes, each a sweep of its own with assign on the same
+#    episodes (docs/results.md, "Beyond Table 4's presets"). One job at a time beside the
+#    other sweep; each runs on across sessions.
+#    MRPM seed 0 of the curriculum began as `mrpm train --preset 3v5-curriculum --method
+#    mrpm --seed 0 --set train.max_minutes=120 --set train.checkpoint_every=5` and was moved
+#    into the sweep at generation 318, where the sweep resumed it (the same config).
+mrpm compare --case 3v5 --preset 3v5-curriculum --methods mrpm,mrpm-we,maddpg,assign --seeds 3 \
+    --jobs 1 --threads 1 -q --set train.checkpoint_every=5 --out results/curriculum-3v5
+prune results/curriculum-3v5
+#    Seed 1's DAgger start began as `mrpm train --preset 2v3-plan --seed 1 --set
+#    train.max_minutes=33` (the config its start/ would have) and was moved into the job's
+#    start/ when it ended; the sweep trained the rest.
+mrpm compare --case 2v3 --preset 2v3-plan-ppo --methods mappo,assign --seeds 3 \
+    --jobs 1 --threads 1 -q --out results/plan-2v3
+prune results/plan-2v3
+python results/table4.py  # table4.json, the docs' tables, and each recipe run's successes.npy

@@ -8,11 +8,16 @@ the docs always show what table4.json holds; ``tests/test_results.py`` checks th
 
 The sweeps are ``results/compare-55min`` (methods) and ``results/ablate-2v3-210gen`` and
 ``results/ablate-3v5-150gen`` (MRPM's other reward variants; the full reward's runs are
-the compare sweep's MRPM runs).
-Each row: case, method, variant, seed (null for a scripted defender), run (the committed
-folder, relative to the repository root), episodes, eval_seed, successes, success_rate,
-ci_low, ci_high, train_minutes, env_steps and grad_updates. ``paper`` holds the paper's
-Table 4 (SPEC §6). ``tests/test_results.py`` checks every row against its folder.
+the compare sweep's MRPM runs), and the recipes beyond the presets of Table 4, each in a
+sweep of its own with ``assign`` on the same episodes (``RECIPES``).
+Each row: case, method, variant, seed (null for a scripted defender), preset (the recipe
+it was trained with; null: the case's own), run (the committed folder, relative to the
+repository root), episodes, eval_seed, successes, success_rate, ci_low, ci_high,
+train_minutes, env_steps, grad_updates, and vs_assign: the paired test (McNemar) against
+the sweep's ``assign`` on the same episodes, from both folders' ``successes.npy`` (the
+episodes' success bits, ``np.packbits``; written here from a local ``eval.h5``), or null.
+``paper`` holds the paper's Table 4 (SPEC §6). ``tests/test_results.py`` checks every row
+against its folder.
 """
 
 from __future__ import annotations
@@ -22,14 +27,21 @@ from pathlib import Path
 
 import numpy as np
 
-from mrpm_cli.evaluation import wilson_interval
+from mrpm_cli.evaluation import paired_test, wilson_interval
+from mrpm_cli.runs.h5 import read_table
 
 ROOT = Path(__file__).resolve().parent.parent
 # The first sweep holding a row's (case, method, variant, seed) gives it: results/assign-tuned
 # re-plays `assign` where its per-case defaults changed (presets/scripted/), before the
 # compare sweep's evaluation with the old ones.
 SWEEPS = ("results/ceiling", "results/assign-tuned", "results/compare-55min",
-          "results/ablate-2v3-210gen", "results/ablate-3v5-150gen")
+          "results/ablate-2v3-210gen", "results/ablate-3v5-150gen",
+          "results/curriculum-3v5", "results/plan-2v3")
+# Recipes: presets beyond the cases' own, whose rows stand apart from the methods trained
+# with those (a row's key is METHOD@PRESET), with how the tables name them
+RECIPES = {"3v5-curriculum": "curriculum 1v1 → 1v2 → 2v3 → 3v5",
+           "2v3-plan-ppo": "plan-level, DAgger then MAPPO"}
+BITS = "successes.npy"  # a run folder's episodes' success bits (np.packbits)
 PAPER = {"2v3": {"mrpm": 0.9702, "mrpm-we": 0.6831, "maddpg": 0.4336, "de": 0.0,
                  "mrpm-ur": 0.6074, "mrpm-uc": 0.1365, "mrpm-u": 0.0},
          "3v5": {"mrpm": 0.9127, "mrpm-we": 0.7226, "maddpg": 0.4049, "de": 0.0,
@@ -45,31 +57,75 @@ LABELS = {"mrpm": "MRPM", "mrpm-we": "MRPM-we", "maddpg": "MADDPG", "de": "DE",
 
 
 def key(row: dict) -> str:
-    """The table row a run belongs to: its method, or mrpm-VARIANT for another reward."""
+    """The table row a run belongs to: its method, or mrpm-VARIANT for another reward;
+    METHOD@PRESET for a recipe's run."""
     if row["method"] == "mrpm" and row["variant"] != "full":
-        return f"mrpm-{row['variant']}"
-    return row["method"]
+        name = f"mrpm-{row['variant']}"
+    else:
+        name = row["method"]
+    return f"{name}@{row['preset']}" if row.get("preset") in RECIPES else name
+
+
+def label(name: str) -> str:
+    method, _, preset = name.partition("@")
+    return f"{LABELS[method]}, {RECIPES[preset]} (`{preset}`)" if preset else LABELS[name]
+
+
+def order(name: str) -> tuple:
+    """The methods in ORDER, then the recipes' rows, by method and preset."""
+    method, _, preset = name.partition("@")
+    return (bool(preset), ORDER.index(method), preset)
+
+
+def success_bits(run: Path) -> np.ndarray | None:
+    """A run folder's episodes' successes: its successes.npy, made from its eval.h5 where
+    only that is here; None if it has neither."""
+    bits = run / BITS
+    if not bits.is_file() and (run / "eval.h5").is_file():
+        success = read_table(run / "eval.h5")[0]["success"].astype(bool)
+        np.save(bits, np.packbits(success))
+    if not bits.is_file():
+        return None
+    episodes = json.loads((run / "result.json").read_text())["eval"]["episodes"]
+    return np.unpackbits(np.load(bits))[:episodes].astype(bool)
+
+
+def versus(run: Path, other: Path) -> dict | None:
+    """The paired test of ``run`` against ``other`` on the same episodes, or None."""
+    a, b = success_bits(run), success_bits(other)
+    if a is None or b is None:
+        return None
+    return {**paired_test(a, b).to_dict(), "against": str(other.relative_to(ROOT))}
 
 
 def rows() -> list[dict]:
     out, seen = [], set()
     for sweep in SWEEPS:
-        for result_file in sorted((ROOT / sweep).glob("runs/*/result.json")):
-            r = json.loads(result_file.read_text())
+        results = {f.parent: json.loads(f.read_text())
+                   for f in sorted((ROOT / sweep).glob("runs/*/result.json"))}
+        for run, r in results.items():
             job, ev, train = r["job"], r["eval"], r.get("train")
-            ident = (job["case"], job["method"], job["variant"], job["seed"] if train else None)
+            preset = job.get("preset") if job.get("preset") in RECIPES else None
+            ident = (job["case"], job["method"], job["variant"], job["seed"] if train else None,
+                     preset)
             if ident in seen:  # the ablation's full-reward runs are the compare sweep's
                 continue
             seen.add(ident)
+            assign = [a for a, ra in results.items() if ra["job"]["method"] == "assign"
+                      and ra["job"]["case"] == job["case"] and ra["eval"]["seed"] == ev["seed"]
+                      and ra["eval"]["episodes"] == ev["episodes"]]
             out.append({
                 "case": job["case"], "method": job["method"], "variant": job["variant"],
-                "seed": ident[3], "run": str(result_file.parent.relative_to(ROOT)),
+                "seed": ident[3], "preset": preset, "run": str(run.relative_to(ROOT)),
                 "episodes": ev["episodes"], "eval_seed": ev["seed"],
                 "successes": ev["successes"], "success_rate": ev["success_rate"],
                 "ci_low": ev["ci_low"], "ci_high": ev["ci_high"],
                 "train_minutes": round(train["wall_time"] / 60, 1) if train else None,
                 "env_steps": train["env_steps"] if train else None,
-                "grad_updates": train["grad_updates"] if train else None})
+                "grad_updates": train["grad_updates"] if train else None,
+                "vs_assign": versus(run, assign[0]) if train and preset and assign else None})
+            if preset:
+                success_bits(run)  # committed, so that a later assign pairs with it
     return out
 
 
@@ -92,9 +148,15 @@ def summary(table_rows: list[dict], case: str, name: str, interval: bool = True)
     return mean + (f" ({', '.join(notes)})" if notes else "")
 
 
-def methods_table(table: dict, short: bool = False, names: tuple[str, ...] = METHODS) -> str:
-    """One row per method (or reward variant), ours beside the paper's per case; short: no
-    intervals (README)."""
+def recipe_names(table: dict) -> tuple[str, ...]:
+    return tuple(sorted({key(r) for r in table["rows"] if r["preset"] and r["seed"] is not None},
+                        key=order))
+
+
+def methods_table(table: dict, short: bool = False, names: tuple[str, ...] | None = None) -> str:
+    """One row per method (or reward variant; default: the methods, then the recipes'
+    learned rows), ours beside the paper's per case; short: no intervals (README)."""
+    names = METHODS + recipe_names(table) if names is None else names
     cases = list(table["paper"])
     ours = "" if short else ", ours"
     out = "| method | " + " | ".join(f"{c}{ours} | {c}, paper" for c in cases) + " |\n"
@@ -102,11 +164,11 @@ def methods_table(table: dict, short: bool = False, names: tuple[str, ...] = MET
     for name in names:
         cells = []
         for case in cases:
-            paper = table["paper"][case].get(name)
+            paper = None if "@" in name else table["paper"][case].get(name)
             cells += [summary(table["rows"], case, name, interval=not short),
                       "" if paper is None else f"{100 * paper:.2f} %"]
         if any(cells[::2]):
-            out += f"| {LABELS[name]} | " + " | ".join(cells) + " |\n"
+            out += f"| {label(name)} | " + " | ".join(cells) + " |\n"
     return out
 
 
@@ -115,11 +177,31 @@ def seeds_table(table: dict) -> str:
     out = ("| case | method | seed | SR (95 % CI) | train min | env steps | grad updates |\n"
            "|---|---|---|---|---|---|---|\n")
     for r in sorted((r for r in table["rows"] if r["seed"] is not None),
-                    key=lambda r: (r["case"], ORDER.index(key(r)), r["seed"])):
-        out += (f"| {r['case']} | {LABELS[key(r)]} | {r['seed']} | "
+                    key=lambda r: (r["case"], order(key(r)), r["seed"])):
+        out += (f"| {r['case']} | {label(key(r))} | {r['seed']} | "
                 f"{100 * r['success_rate']:.2f} % ({100 * r['ci_low']:.2f}-"
                 f"{100 * r['ci_high']:.2f}) | {r['train_minutes']} | {r['env_steps']:,} | "
                 f"{r['grad_updates']:,} |\n")
+    return out
+
+
+def paired_table(table: dict) -> str:
+    """Every recipe run against `assign` on the same episodes: the paired SR difference
+    with its 95 % interval, the episodes each wins alone, and McNemar's p."""
+    paired = sorted((r for r in table["rows"] if r["vs_assign"]),
+                    key=lambda r: (r["case"], order(key(r)), r["seed"]))
+    if not paired:
+        return "No recipe run is paired with `assign` yet.\n"
+    out = ("| case | recipe | seed | SR (95 % CI) | `assign` on the same | difference (95 % CI) "
+           "| won alone: run / `assign` | p |\n|---|---|---|---|---|---|---|---|\n")
+    for r in paired:
+        v = r["vs_assign"]
+        assign = next(a for a in table["rows"] if a["run"] == v["against"])
+        out += (f"| {r['case']} | {label(key(r))} | {r['seed']} | "
+                f"{100 * r['success_rate']:.2f} % ({100 * r['ci_low']:.2f}-{100 * r['ci_high']:.2f}) | "
+                f"{100 * assign['success_rate']:.2f} % | {100 * v['difference']:+.2f} "
+                f"({100 * v['ci_low']:+.2f}, {100 * v['ci_high']:+.2f}) | "
+                f"{v['a_only']:,} / {v['b_only']:,} | {v['p_value']:.2g} |\n")
     return out
 
 
@@ -127,6 +209,7 @@ def seeds_table(table: dict) -> str:
 BLOCKS = (("docs/results.md", "methods", methods_table),
           ("docs/results.md", "ablation", lambda table: methods_table(table, names=ABLATION)),
           ("docs/results.md", "seeds", seeds_table),
+          ("docs/results.md", "paired", paired_table),
           ("README.md", "readme", lambda table: methods_table(table, short=True)))
 END = "<!-- /table4.py -->"
 

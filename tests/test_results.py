@@ -4,6 +4,7 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -31,14 +32,25 @@ def test_committed_run_loads_and_its_result_is_consistent(run):
         assert callable(policy)
 
 
-FIELDS = {"case", "method", "variant", "seed", "run", "episodes", "eval_seed", "successes",
-          "success_rate", "ci_low", "ci_high", "train_minutes", "env_steps", "grad_updates"}
-TABLE4_SWEEPS = ("ceiling", "assign-tuned", "compare-55min", "ablate-2v3-210gen", "ablate-3v5-150gen")
+FIELDS = {"case", "method", "variant", "seed", "preset", "run", "episodes", "eval_seed",
+          "successes", "success_rate", "ci_low", "ci_high", "train_minutes", "env_steps",
+          "grad_updates", "vs_assign"}
+TABLE4_SWEEPS = ("ceiling", "assign-tuned", "compare-55min", "ablate-2v3-210gen", "ablate-3v5-150gen",
+                 "curriculum-3v5", "plan-2v3")
+
+
+def _table4():
+    spec = importlib.util.spec_from_file_location("table4", RESULTS / "table4.py")
+    table4 = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table4)
+    return table4
 
 
 def identity(result: dict) -> tuple:
     job = result["job"]
-    return job["case"], job["method"], job["variant"], job["seed"] if "train" in result else None
+    preset = job.get("preset") if job.get("preset") in _table4().RECIPES else None
+    return (job["case"], job["method"], job["variant"], job["seed"] if "train" in result else None,
+            preset)
 
 
 def test_table4_rows_agree_with_their_run_folders():
@@ -55,7 +67,9 @@ def test_table4_rows_agree_with_their_run_folders():
         for field in ("episodes", "successes", "success_rate", "ci_low", "ci_high"):
             assert row[field] == ev[field], (row["run"], field)
         assert row["eval_seed"] == ev["seed"]
-        assert (row["case"], row["method"], row["variant"], row["seed"]) == identity(result)
+        assert (row["case"], row["method"], row["variant"], row["seed"], row["preset"]) == identity(result)
+        if row["preset"] and train and any(run.parent.glob("*-assign/result.json")):
+            _check_paired(row, root)  # a recipe's run: paired with its sweep's assign
         if train:
             assert (row["env_steps"], row["grad_updates"]) == (train["env_steps"], train["grad_updates"])
             assert row["train_minutes"] == round(train["wall_time"] / 60, 1)
@@ -67,11 +81,31 @@ def test_table4_rows_agree_with_their_run_folders():
             assert identity(json.loads(result_file.read_text())) in listed, result_file
 
 
+def _bits(run: Path) -> np.ndarray:
+    """A run folder's committed success bits, which must count its committed successes."""
+    ev = json.loads((run / "result.json").read_text())["eval"]
+    bits = np.unpackbits(np.load(run / "successes.npy"))[:ev["episodes"]].astype(bool)
+    assert int(bits.sum()) == ev["successes"], run
+    return bits
+
+
+def _check_paired(row: dict, root: Path) -> None:
+    """The row's McNemar test against assign, made again from both folders' success bits."""
+    from mrpm_cli.evaluation import paired_test
+
+    v = row["vs_assign"]
+    assert v is not None, row["run"]
+    against = root / v["against"]
+    assert against.parent == (root / row["run"]).parent  # assign of the same sweep
+    other = json.loads((against / "result.json").read_text())
+    assert other["job"]["method"] == "assign" and other["eval"]["seed"] == row["eval_seed"]
+    again = paired_test(_bits(root / row["run"]), _bits(against)).to_dict()
+    assert {k: v[k] for k in again} == again
+
+
 def test_the_docs_show_the_tables_of_table4_json():
     """README.md and docs/results.md hold exactly the tables table4.py makes of table4.json."""
-    spec = importlib.util.spec_from_file_location("table4", RESULTS / "table4.py")
-    table4 = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(table4)
+    table4 = _table4()
     table = json.loads((RESULTS / "table4.json").read_text())
     for file, name, write in table4.BLOCKS:
         assert table4.block((RESULTS.parent / file).read_text(), name) == write(table), (file, name)
