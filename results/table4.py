@@ -205,11 +205,46 @@ def paired_table(table: dict) -> str:
     return out
 
 
+def minutes_table(table: dict, preset: str = "3v5-curriculum", marks=(30, 60, 120)) -> str:
+    """The curriculum runs at 30, 60 and 120 minutes of recorded training time: the stage
+    they were in, their env steps, and their last test SR there (100 test episodes of that
+    stage's case), from each run's metrics.h5."""
+    from mrpm_cli.runs.metrics import read_metrics
+
+    runs = sorted((r for r in table["rows"] if r["preset"] == preset and r["seed"] is not None),
+                  key=lambda r: (order(key(r)), r["seed"]))
+    if not runs:
+        return f"No `{preset}` run has finished yet.\n"
+    cfg_stages = None
+    head = " | ".join(f"{m} min: stage, env steps, test SR" for m in marks)
+    out = f"| method | seed | {head} | held-out SR at the end |\n|---|---|" + "---|" * len(marks) + "---|\n"
+    for r in runs:
+        cols, attrs = read_metrics(ROOT / r["run"] / "metrics.h5")
+        import yaml
+        cfg_stages = [st["case"] for st in yaml.safe_load(attrs["config"])["train"]["curriculum"]]
+        cells = []
+        for m in marks:
+            before = np.nonzero(cols["wall_time"] <= 60 * m)[0]
+            if not len(before):
+                cells.append("")
+                continue
+            i = before[-1]
+            stage = int(cols["stage"][i])
+            tested = before[np.isfinite(cols["test_success_rate"][before])
+                            & (cols["stage"][before] == stage)]
+            sr = f"{100 * cols['test_success_rate'][tested[-1]]:.0f} %" if len(tested) else "—"
+            cells.append(f"{cfg_stages[stage]}, {cols['env_steps'][i] / 1e6:.1f} M, {sr}")
+        out += (f"| {label(key(r)).split(',')[0]} | {r['seed']} | " + " | ".join(cells)
+                + f" | {100 * r['success_rate']:.2f} % |\n")
+    return out
+
+
 # Where each generated table goes: (file, marker name, the function that writes it)
 BLOCKS = (("docs/results.md", "methods", methods_table),
           ("docs/results.md", "ablation", lambda table: methods_table(table, names=ABLATION)),
           ("docs/results.md", "seeds", seeds_table),
           ("docs/results.md", "paired", paired_table),
+          ("docs/results.md", "curriculum", minutes_table),
           ("README.md", "readme", lambda table: methods_table(table, short=True)))
 END = "<!-- /table4.py -->"
 
