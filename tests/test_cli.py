@@ -116,6 +116,15 @@ def test_help_on_every_command(capsys):
         assert code == 0 and "Usage" in out
 
 
+def test_preset_help_names_every_preset(capsys):
+    from mrpm_cli.config import PRESETS_DIR
+
+    code, out, _ = run(["train", "--help"], capsys)
+    flat = " ".join(out.split())
+    assert code == 0 and all(p.stem in flat for p in PRESETS_DIR.glob("*.yaml"))
+    assert "2v3-plan-ppo" in flat
+
+
 def test_python_dash_m_entry_point():
     proc = subprocess.run([sys.executable, "-m", "mrpm_cli", "--version"], capture_output=True,
                           text=True, timeout=120)

@@ -7,12 +7,13 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..config import load_config  # noqa: F401  (re-exported for the commands)
+from ..config import PRESETS_DIR, load_config  # noqa: F401  (load_config re-exported)
 from ..device import resolve_device, set_threads
 from ..runs.folder import json_text
 
 Case = Annotated[Optional[str], typer.Option("--case", metavar="NvM", help="Team sizes NvM, e.g. 2v3 or 3v5 (overrides the preset's).")]
-Preset = Annotated[Optional[str], typer.Option("--preset", metavar="NAME|PATH", help="Preset name in presets/ (2v3, 3v5, paper, smoke, easy1v1, 3v5-entity, 3v5-curriculum, 2v3-plan, 3v5-plan) or a path to a YAML file. Default: the case's preset if one exists, else 2v3.")]
+PRESET_NAMES = ", ".join(sorted(p.stem for p in PRESETS_DIR.glob("*.yaml")))
+Preset = Annotated[Optional[str], typer.Option("--preset", metavar="NAME|PATH", help=f"Preset name in presets/ ({PRESET_NAMES}) or a path to a YAML file. Default: the case's preset if one exists, else 2v3.")]
 Set = Annotated[Optional[list[str]], typer.Option("--set", metavar="SECTION.KEY=VALUE", help="Override one field, section.key=value (repeatable), e.g. --set scene.d_col=3.")]
 Seed = Annotated[int, typer.Option("--seed", min=0, help="Evaluation seed; its episodes never overlap training episodes.")]
 Device = Annotated[str, typer.Option("--device", metavar="DEVICE", help="cpu, cuda, cuda:N or auto.")]
