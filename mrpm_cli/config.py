@@ -749,6 +749,21 @@ def build_config(preset: str | Path | None = None, case: str | None = None,
     return cfg.validate()
 
 
+BUDGET = ("generations", "max_env_steps", "max_minutes")  # train's keys that say when a run ends
+
+
+def extends(old: Config, new: Config) -> bool:
+    """Whether ``new`` is ``old`` with a larger budget (train.generations, max_env_steps,
+    max_minutes; 0 caps nothing) and nothing else changed: a run of ``old`` goes on as
+    one of ``new`` by resuming."""
+    def cap(cfg: Config, key: str) -> float:
+        v = getattr(cfg.train, key)
+        return math.inf if v == 0 and key != "generations" else v
+
+    same = replace(new, train=replace(new.train, **{k: getattr(old.train, k) for k in BUDGET}))
+    return same == old and all(cap(new, k) >= cap(old, k) for k in BUDGET)
+
+
 START_PRESET = "preset:"  # ppo.init_from's prefix for a start the run trains itself,
 START = "start"  # in this folder inside the run's (runs/training.py)
 

@@ -275,3 +275,20 @@ def test_an_edited_preset_is_not_reused(tmp_path, capsys):
     code, out, err = run(argv, capsys)
     assert code == 1  # the sweep ran, but that job failed
     assert "2v3-de-full-s0" in err and "other settings" in err
+
+
+def test_a_larger_budget_goes_on_from_the_finished_runs(tmp_path, capsys):
+    """A sweep run again with a larger env-step cap resumes its finished runs to it, as a
+    sweep with that cap from the start trains them."""
+    base = ["compare", "--case", "2v3", "--methods", "mrpm", "--seeds", "1", "--json",
+            "--preset", "smoke", "--set", "train.generations=100", "--episodes", "24", "-q"]
+    code, _, err = run([*base, "--set", "train.max_env_steps=1000", "--out", str(tmp_path / "s")], capsys)
+    assert code == 0, err
+    code, out, err = run([*base, "--set", "train.max_env_steps=2500", "--out", str(tmp_path / "s")], capsys)
+    assert code == 0, err
+    code, _, err = run([*base, "--set", "train.max_env_steps=2500", "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    from train_runs import assert_same, metrics
+
+    run_name = "runs/2v3-mrpm-full-s0"
+    assert_same(metrics(tmp_path / "s" / run_name), metrics(tmp_path / "o" / run_name))

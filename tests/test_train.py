@@ -238,3 +238,22 @@ def test_a_run_with_metrics_under_the_old_column_names_resumes(method, tmp_path,
     code, _, err = train_resume(old, 3, capsys)
     assert code == 0, err
     assert_same(metrics(one), metrics(old))
+
+
+def test_a_resume_with_a_larger_budget_goes_on_as_one_go_with_it(tmp_path, capsys):
+    """A run that ended at its env-step cap, resumed with --set train.max_env_steps raised,
+    has the metrics of one go with the larger cap; a smaller cap or another setting is
+    refused in one line."""
+    cap = ["--set", "train.generations=100"]
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert train([*cap, "--set", "train.max_env_steps=2500", "--out", str(one)], capsys)[0] == 0
+    assert train([*cap, "--set", "train.max_env_steps=1000", "--out", str(two)], capsys)[0] == 0
+    short = len(metrics(two)["generation"])
+    code = main(["train", "--resume", str(two), "--set", "train.max_env_steps=2500", "-q"])
+    assert code == 0, capsys.readouterr().err
+    assert_same(metrics(one), metrics(two))
+    assert len(metrics(two)["generation"]) > short
+    for bad in ("train.max_env_steps=100", "net.actor_width=8"):
+        code = main(["train", "--resume", str(two), "--set", bad, "-q"])
+        err = capsys.readouterr().err
+        assert code == 2 and "only raise the run's budget" in err and err.count("\n") == 1, err

@@ -11,7 +11,7 @@ from typing import Annotated, Iterator, Optional
 import typer
 import yaml
 
-from ..config import ConfigError
+from ..config import ConfigError, apply_override, extends
 from ..errors import WriteError, echo
 from ..runs.folder import runs_dir, shown_path
 from ..runs.lock import hold
@@ -63,7 +63,7 @@ def train(
     out: Out = None,
     device: Device = "cpu",
     threads: Annotated[Optional[int], typer.Option("--threads", min=1, help="torch intra-op threads (default 1: training tensors are small, and two threads slow down badly when anything else runs).")] = None,
-    resume: Annotated[Optional[Path], typer.Option("--resume", metavar="DIR", help="Continue the run in DIR from its newest checkpoint.")] = None,
+    resume: Annotated[Optional[Path], typer.Option("--resume", metavar="DIR", help="Continue the run in DIR from its newest checkpoint. With --generations or --set train.max_minutes=M / train.max_env_steps=N: on to that larger budget.")] = None,
     logger: Logger = "none",
     as_json: Json = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no progress lines; only the summary.")] = False,
@@ -74,12 +74,21 @@ def train(
     check_logger(logger)
     dev = setup_compute(device, threads or 1)  # small tensors: one thread is fastest
     if resume is not None:
-        if any(v is not None for v in (case, method, reward, preset, seed, out)) or overrides:
+        if any(v is not None for v in (case, method, reward, preset, seed, out)):
             raise ConfigError("--resume takes the run's own config; only --generations, "
-                              "--device, --threads, --json and --quiet may be given with it")
+                              "--set of its budget, --device, --threads, --json and --quiet "
+                              "may be given with it")
         run_dir = check_run_folder(resume, "--resume")
         with hold(run_dir), resumable(run_dir):  # one writer: a second is refused, exit 2
             cfg = load_run_config(run_dir)
+            if overrides:  # a larger budget only: the run goes on to it
+                grown = cfg
+                for assignment in overrides:
+                    grown = apply_override(grown, assignment)
+                if not extends(cfg, grown.validate()):
+                    raise ConfigError("with --resume, --set may only raise the run's budget: "
+                                      "train.max_minutes or train.max_env_steps")
+                cfg = grown
             if generations is not None and generations != cfg.train.generations:
                 done = trained_generations(run_dir)
                 if generations < done:

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-from ..config import Config, ConfigError, load_config
+from ..config import BUDGET, Config, ConfigError, extends, load_config
 from ..device import batch_workers
 from ..evaluation import evaluate_into, scripted_policy
 from ..names import SCRIPTED
@@ -113,6 +113,17 @@ def _holds_config(folder: Path, job: "Job", cfg: Config) -> bool:
     return same_settings(job.method, load_run_config(folder), cfg)
 
 
+def _continues(folder: Path, job: "Job", cfg: Config) -> bool:
+    """Whether the run in ``folder`` is the job's with a smaller budget: the job's config
+    only raises train.generations, max_env_steps or max_minutes (``config.extends``), so
+    the run goes on to the new budget by resuming."""
+    from ..runs.training import load_run_config
+
+    stored = load_run_config(folder)
+    grown = replace(stored, train=replace(stored.train, **{k: getattr(cfg.train, k) for k in BUDGET}))
+    return extends(stored, grown) and same_settings(job.method, grown, cfg)
+
+
 def located(result: dict, shown: str) -> dict:
     """``result`` with its run folder (and that folder's files) named ``shown``: where the
     run is now, however the folder was named when it ran (moved sweeps, Ray workers)."""
@@ -178,7 +189,7 @@ def _run_job(job: Job, sweep_dir: Path, device: str, threads: int,
             write_records(folder, cfg, kind="evaluate-baseline")
     else:
         if (folder / "config.yaml").is_file():
-            if not _holds_config(folder, job, cfg):
+            if not (_holds_config(folder, job, cfg) or _continues(folder, job, cfg)):
                 raise ConfigError(f"{folder} holds a run with other settings; remove it or "
                                   f"choose another --out")
             result["train"] = train(cfg, folder, dev, resume=True, quiet=True,
