@@ -1,11 +1,12 @@
 # 2v3, plan-level actions, RL after DAgger (issue 41, design 2; docs/learners.md): the
 # 2v3-plan DAgger run first (33 minutes, into RUN/start/, with this run's seed), then PPO on
-# its team, 75 minutes in all:
+# its team, 120 minutes in all (the first runs had 75, their test SR still rising):
 #   mrpm train --preset 2v3-plan-ppo --out runs/2v3-plan-ppo-s0
 # MAPPO on SR itself (ppo.reward success), critics warmed up 8 iterations with the actors
 # frozen, then a constant behaviour-cloning weight toward the start. Measured (seed 0, its
 # DAgger start trained apart, results/plan-trials/): 94.71 % held-out over 10^5 episodes
-# after 33 + 42 minutes on the busy 2-core machine, assign 93.79 % on the same episodes.
+# after 33 + 42 minutes on the busy 2-core machine, assign 93.79 % on the same episodes;
+# seed 1 (results/plan-2v3) 93.91 %, level with assign.
 scene:
   n_def: 2
   n_int: 3
@@ -66,7 +67,7 @@ ppo:
 train:
   method: mappo
   generations: 100000
-  max_minutes: 75.0       # the DAgger start's 33 included: 75 of the issue's 2 hours of one core
+  max_minutes: 120.0      # the DAgger start's 33 included: the issue's 2 hours of one core
   episodes_per_team: 8    # unused by mappo (the case preset's value)
   test_every: 4
   test_episodes: 1000     # x* is chosen on these: 1,000 for a choice among near-equal teams

@@ -148,13 +148,13 @@ def test_the_success_reward_is_one_at_each_defenders_last_step_of_a_won_episode(
 
 
 def test_the_plan_ppo_preset_trains_its_dagger_start_first_and_is_the_recipe_measured():
-    """Run J's recipe: 2v3-plan's DAgger run for 33 minutes, then MAPPO, 75 in all."""
+    """Run J's recipe: 2v3-plan's DAgger run for 33 minutes, then MAPPO, 120 in all."""
     from mrpm_cli.config import start_config
 
     cfg = build_config("2v3-plan-ppo")
     assert (cfg.train.method, cfg.net.action, cfg.ppo.reward, cfg.ppo.bc_coef, cfg.ppo.bc_decay,
             cfg.ppo.critic_warmup, cfg.train.max_minutes) == ("mappo", "plan", "success", 0.3,
-                                                              1.0, 8, 75.0)
+                                                              1.0, 8, 120.0)
     start = start_config(build_config("2v3-plan-ppo", overrides=["train.seed=2"]))
     assert start == build_config("2v3-plan", overrides=["train.seed=2", "train.max_minutes=33"])
     assert cfg.net == start.net  # the DAgger preset's networks: the start fits
