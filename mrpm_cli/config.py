@@ -336,12 +336,6 @@ class DAggerConfig:
     updates: int = 200  # cross-entropy minibatch steps per generation
     batch_size: int = 512  # labelled states per minibatch step
     lr: float = 0.001  # Adam
-    # the student's own choice is the label of every state from which the student, played
-    # forward in simulation, wins; the teacher labels only the states it loses from
-    student_first: bool = False
-    # what a state's label is: lookahead's first winning variant's decision ("first"), or
-    # every winning variant's ("winners"; the loss: the joint likelihood of any of them)
-    labels: str = "first"
 
     def validate(self) -> None:
         _require(self.teacher in ("lookahead", "assign"),
@@ -353,10 +347,6 @@ class DAggerConfig:
         _require(0 <= self.beta <= 1 and 0 <= self.beta_decay <= 1,
                  "dagger.beta and dagger.beta_decay must be in [0, 1]")
         _require(self.lr > 0, "dagger.lr must be positive")
-        _require(self.labels in ("first", "winners"),
-                 f"dagger.labels must be 'first' or 'winners', not {echo(repr(self.labels))}")
-        _require(self.labels == "first" or self.teacher == "lookahead",
-                 "dagger.labels winners needs dagger.teacher lookahead")
 
 
 @dataclass(frozen=True)
@@ -513,10 +503,6 @@ class Config:
                                              and self.train.method in ("mappo", "ippo")),
                  "ppo.init_from starts plan-level PPO actors (net.action=plan, --method "
                  "mappo or ippo)")
-        _require(not self.dagger.student_first or self.net.decision_every == 1,
-                 "dagger.student_first simulates a student that decides every step: it needs "
-                 "net.decision_every 1")
-        start_config(self)  # a start from a preset: that preset checked too
         return self
 
     def to_dict(self) -> dict[str, Any]:
@@ -648,7 +634,8 @@ def from_dict(data: Any) -> Config:
 # hold that value; otherwise it is refused.
 RETIRED = {("net", "prior"): "none", ("net", "prior_scale"): None,
            ("maddpg", "demo_episodes"): 0, ("maddpg", "demo_teacher"): None,
-           ("maddpg", "demo_batch"): None, ("maddpg", "bc_weight"): 0.0}
+           ("maddpg", "demo_batch"): None, ("maddpg", "bc_weight"): 0.0,
+           ("dagger", "student_first"): False, ("dagger", "labels"): "first"}
 
 
 def without_retired(data: Any) -> Any:
@@ -661,7 +648,7 @@ def without_retired(data: Any) -> Any:
         if isinstance(values, dict) and key in values:
             if off is not None and values[key] != off:
                 raise ConfigError(f"{section}.{key}: {values[key]!r} was removed from mrpm "
-                                  f"(docs/journal.md, 2026-12-16); this run cannot be rebuilt")
+                                  f"(docs/journal.md); this run cannot be rebuilt")
             del values[key]
     return out
 
@@ -746,7 +733,9 @@ def build_config(preset: str | Path | None = None, case: str | None = None,
         cfg = replace(cfg, scene=replace(cfg.scene, n_def=n_def, n_int=n_int))
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
-    return cfg.validate()
+    cfg = cfg.validate()
+    start_config(cfg)  # a start from a preset: that preset checked too (a run's own start/
+    return cfg         # holds its config once made, so a saved config does not read presets)
 
 
 BUDGET = ("generations", "max_env_steps", "max_minutes")  # train's keys that say when a run ends

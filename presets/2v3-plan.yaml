@@ -52,7 +52,6 @@ dagger:
   episodes: 1024         # many episodes, labelled seldom: a label call costs about the same
   label_every: 20         # for 128 states as for 1,024 (docs/options.md)
   teacher: lookahead
-  labels: first
   beta: 0.5
   beta_decay: 0.5
   dataset: 400000

@@ -19,7 +19,7 @@ from mrpm_cli.policies.assign import Assign
 from mrpm_cli.policies.intercept import accel_to_action
 from mrpm_cli.policies.lookahead import Lookahead
 from mrpm_cli.policies.plan import PlanCommands
-from mrpm_cli.scene.mrpe import MRPE, select_episodes
+from mrpm_cli.scene.mrpe import MRPE
 
 PLAN = ["train.method=dagger", "net.action=plan", "net.sort_intruders=true",
         "dagger.episodes=4", "dagger.label_every=60", "dagger.updates=5",
@@ -251,53 +251,6 @@ def test_the_entity_plan_head_scores_each_intruder_from_its_own_token():
                         ).shape == (1, 4, 3, 5 * plan.n_modes)
 
 
-def test_student_first_keeps_the_students_choice_where_it_wins(monkeypatch):
-    """dagger.student_first: where the student wins from a state in simulation, its own
-    argmax choice is the label; elsewhere the teacher's. With the student's wins forced to
-    every other state, the labels alternate between the two sources."""
-    cfg = build_config("smoke", overrides=PLAN + ["dagger.teacher=assign",
-                                                  "dagger.student_first=true"])
-    trainer = Trainer(cfg, torch.device("cpu"))
-    learner = trainer.learner
-    env = MRPE(cfg.scene)
-    state, obs = env.reset(rng.train_seeds(0, 0, 6))
-    for _ in range(5):
-        state, obs, _ = env.step(state, learner.assign(state, obs))
-    forced = torch.tensor([True, False] * 3)
-    monkeypatch.setattr(learner, "_student_wins", lambda part, o: forced)
-    x = learner.features(obs)
-    learner._new = []
-    learner._label(state, obs, x)
-    _, y, _, won = learner._new[0]
-    own = learner.plan.masked(learner.actor.logits(x[None])[0], x).argmax(-1)
-    d = learner.teacher.decide(select_episodes(state, (~forced).nonzero()[:, 0]))
-    taught = learner.plan.classes(d.target, d.hold_radius, obs[~forced])
-    assert torch.equal(won, forced)
-    assert torch.equal(y[forced], own[forced]) and torch.equal(y[~forced], taught)
-
-
-def test_the_students_simulated_wins_are_its_play_from_those_states():
-    cfg = build_config("smoke", overrides=PLAN + ["dagger.teacher=assign",
-                                                  "dagger.student_first=true"])
-    learner = Trainer(cfg, torch.device("cpu")).learner
-    env = MRPE(cfg.scene)
-    state, obs = env.reset(rng.train_seeds(0, 0, 16))
-    for _ in range(30):
-        state, obs, _ = env.step(state, learner.assign(state, obs))
-    from mrpm_cli.config import RewardConfig
-    from mrpm_cli.policies.lookahead import simulation_seeds
-    from mrpm_cli.policies.networks import team_policy
-    from mrpm_cli.scene.rollout import play
-
-    sim = replace(state, seeds=simulation_seeds(state.seeds))
-    expected = play(env, team_policy(learner.actor, 0), None, RewardConfig(),
-                    start=(sim, obs)).success
-    assert torch.equal(learner._student_wins(state, obs), expected)
-    with pytest.raises(ConfigError, match="decision_every"):
-        build_config("smoke", overrides=PLAN + ["dagger.student_first=true",
-                                                "net.decision_every=2"])
-
-
 def test_an_entity_plan_team_plays_other_cases_with_its_own_controllers(tmp_path, capsys):
     """Trained on 2v3 (smoke), played on 3v5 and on 4v7 (where assign cannot enumerate its
     plans): the modes are still 2v3's, flown by controller-only assigns."""
@@ -321,59 +274,14 @@ def test_an_entity_plan_team_plays_other_cases_with_its_own_controllers(tmp_path
         other.plan.controller.decide(MRPE(cfg.scene).reset(rng.train_seeds(0, 0, 2))[0])
 
 
-def test_the_any_winner_loss_by_hand():
-    """Defender 0's logits (0, 0): p = (1/2, 1/2); defender 1's (0, ln 3): p = (1/4, 3/4).
-    Winners (0, 1) and (1, 1): each joint 1/2 * 3/4 = 3/8, either 3/4 -> loss -ln(3/4);
-    only the first: -ln(3/8); a dead defender (-1) leaves its factor out."""
-    import math
+def test_run_folders_from_before_the_removed_dagger_options_still_load():
+    """dagger.student_first and dagger.labels were removed (docs/journal.md): a run saved
+    with their off values loads, one with them on is refused in one line."""
+    from mrpm_cli.config import from_dict, without_retired
 
-    from mrpm_cli.learners.methods.dagger import _any_winner_loss
-
-    logits = torch.tensor([[[0.0, 0.0], [0.0, math.log(3.0)]]])
-    both = torch.tensor([[[0, 1], [1, 1]]])
-    assert math.isclose(float(_any_winner_loss(logits, both)), -math.log(3 / 4), rel_tol=1e-6)
-    first = torch.tensor([[[0, 1], [-1, -1]]])
-    assert math.isclose(float(_any_winner_loss(logits, first)), -math.log(3 / 8), rel_tol=1e-6)
-    dead = torch.tensor([[[0, -1], [-1, -1]]])
-    assert math.isclose(float(_any_winner_loss(logits, dead)), math.log(2), rel_tol=1e-6)
-    assert _any_winner_loss(logits, torch.full((1, 2, 2), -1)) is None
-
-
-def test_lookaheads_winners_hold_its_first_winner():
-    """Every variant played at once: the first that wins is the one ``label`` chooses, and
-    its decision is ``label``'s."""
-    cfg = build_config("2v3", overrides=["train.method=dagger", "net.action=plan"])
-    from mrpm_cli.evaluation import scripted_policy
-
-    look, asg = scripted_policy("lookahead", cfg), scripted_policy("assign", cfg)
-    env = MRPE(cfg.scene)
-    state, obs = env.reset(rng.train_seeds(3, 0, 24))
-    for _ in range(40):
-        state, obs, _ = env.step(state, asg(state, obs))
-    state = select_episodes(state, (~state.ended).nonzero()[:, 0])
-    won, target, hold = look.winners(state)
-    label = look.label(state)
-    assert won.shape == (len(look.settings), state.seeds.shape[0])
-    assert torch.equal(won.any(0), label.wins)
-    first = torch.where(won.any(0), won.to(torch.int8).argmax(0), torch.zeros_like(label.variant))
-    assert torch.equal(first, label.variant)
-    rows = torch.arange(state.seeds.shape[0])
-    assert torch.equal(target[first, rows], label.decision.target)
-    assert torch.equal(hold[first, rows], label.decision.hold_radius)
-
-
-def test_dagger_with_every_winner_trains_and_resumes_as_one_go():
-    cfg = build_config("smoke", overrides=PLAN + ["dagger.labels=winners", "train.test_every=2",
-                                                  "dagger.label_every=75",
-                                                  "net.plan_modes=lookahead"])
-    trainer = Trainer(cfg, torch.device("cpu"))
-    first = trainer.step()
-    state = trainer.state_dict()
-    second = trainer.step()
-    assert first["labels"] > 0 and 0 <= second["label_accuracy"] <= 1 and second["loss"] > 0
-    assert trainer.learner.y.shape[1:] == (5, 2)
-    resumed = Trainer(cfg, torch.device("cpu"))
-    resumed.load_state_dict(state)
-    assert _same(resumed.step(), second)
-    with pytest.raises(ConfigError, match="winners"):
-        build_config("smoke", overrides=PLAN + ["dagger.labels=winners", "dagger.teacher=assign"])
+    data = build_config("smoke", overrides=PLAN).to_dict()
+    data["dagger"].update(student_first=False, labels="first")
+    assert from_dict(without_retired(data)) == build_config("smoke", overrides=PLAN)
+    data["dagger"]["labels"] = "winners"
+    with pytest.raises(ConfigError, match="dagger.labels"):
+        without_retired(data)

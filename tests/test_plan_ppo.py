@@ -166,7 +166,8 @@ def _start_preset(tmp_path):
     from mrpm_cli.config import to_yaml
 
     path = tmp_path / "start.yaml"
-    path.write_text(to_yaml(build_config("smoke", overrides=[*DAGGER, "train.generations=2"])))
+    path.write_text(to_yaml(build_config("smoke", overrides=[
+        *DAGGER, "train.generations=2", "train.checkpoint_every=1", "train.keep_checkpoints=2"])))
     return path
 
 
@@ -210,9 +211,11 @@ def test_a_start_from_a_preset_is_trained_first_in_the_run_and_counted_in_it(tmp
 
 
 def test_a_run_stopped_in_its_start_resumes_as_one_go(tmp_path, capsys):
-    """The start trained one of its two generations when the run stopped (its records
-    written, no checkpoint of its own): --resume trains the start on, then the run, to
-    the metrics of one go."""
+    """The run was killed in its start's second generation, after the first's checkpoint
+    (its records written, no checkpoint of its own): --resume trains the start on from
+    that checkpoint, with the start's own config, then the run, to the metrics of one go;
+    a preset edited since does not change the start."""
+    from mrpm_cli.runs.checkpoint import list_checkpoints
     from mrpm_cli.runs.folder import write_records
     from train_runs import assert_same, metrics, train_resume
 
@@ -220,9 +223,11 @@ def test_a_run_stopped_in_its_start_resumes_as_one_go(tmp_path, capsys):
     sets = ["train.method=ippo", *PLAN, f"ppo.init_from=preset:{path}", "train.seed=3"]
     one, two = tmp_path / "one", tmp_path / "two"
     assert train([*_sets(sets), "-g", "2", "--out", str(one)], capsys)[0] == 0
-    assert train(["--preset", str(path), "--seed", "3", "-g", "1", "--out", str(two / "start")],
+    assert train(["--preset", str(path), "--seed", "3", "--out", str(two / "start")],
                  capsys)[0] == 0
+    list_checkpoints(two / "start")[-1].unlink()  # killed before generation 2's checkpoint
     write_records(two, build_config("smoke", overrides=[*sets, "train.generations=2"]), kind="train")
+    path.write_text(path.read_text().replace("updates: 5", "updates: 6"))
     code, _, err = train_resume(two, 2, capsys)
     assert code == 0, err
     assert_same(metrics(one / "start"), metrics(two / "start"))

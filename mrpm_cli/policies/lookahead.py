@@ -128,25 +128,6 @@ class Lookahead(Scripted):
         return Label(variant=choice, wins=wins,
                      decision=Decision(target=target, hold_radius=hold, accel=accel))
 
-    def winners(self, state: SceneState) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Every variant played from these states (fresh, as in ``label``), all of them in
-        one batch, copy v of an episode on the seed ``simulation_seeds(seed) ^ (v << 48)``:
-        whether each wins (V, B), and each variant's decision at this step, target and
-        hold radius (V, B, n_def)."""
-        refuse_in_learned_play("lookahead")
-        env = self._env(state.pos)
-        b, n = state.seeds.shape[0], len(self.settings)
-        dev = state.seeds.device
-        which = torch.arange(n, device=dev).repeat_interleave(b)  # (n b,)
-        copies = select_episodes(state, torch.arange(b, device=dev).repeat(n))
-        copies = replace(copies, seeds=simulation_seeds(copies.seeds) ^ (which << 48))
-        team = _Team([Assign(self.cfg, **s) for s in self.settings], copies.seeds, which)
-        obs = state.pos.new_zeros(n * b, self.nd, 1)  # scripted policies read the state only
-        won = play(env, team, None, RewardConfig(), compact=True, start=(copies, obs)).success
-        decisions = [Assign(self.cfg, **s).decide(state) for s in self.settings]
-        return (won.reshape(n, b), torch.stack([d.target for d in decisions]),
-                torch.stack([d.hold_radius for d in decisions]))
-
     def _env(self, like: torch.Tensor) -> MRPE:
         key = (like.device, like.dtype)
         if key not in self._envs:

@@ -29,7 +29,8 @@ _GRADIENT = {"fitness_max": None, "fitness_mean": None, "reward_full_mean": None
 RENAMED = {"mrpm": _POPULATION, "mrpm-we": _POPULATION, "maddpg": _GRADIENT,
            "de": _POPULATION | dict.fromkeys(("pg_fitness", "pg_reward_full", "pg_success_rate",
                                               "critic_loss", "actor_loss")),
-           "mappo": _GRADIENT, "ippo": _GRADIENT}
+           "mappo": _GRADIENT, "ippo": _GRADIENT,
+           "dagger": {"student_wins": None}}  # dagger.student_first, removed
 
 
 def renamed_columns(columns, method: str) -> dict[str, str | None]:

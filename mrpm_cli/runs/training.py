@@ -22,7 +22,7 @@ import numpy as np
 import torch
 import yaml
 
-from ..config import START, Config, ConfigError, start_config, to_yaml
+from ..config import START, START_PRESET, Config, ConfigError, start_config, to_yaml
 from ..errors import echo
 from ..paths import save_torch
 from ..learners.trainer import Trainer
@@ -140,16 +140,17 @@ def train(cfg: Config, run_dir: Path, device: torch.device, resume: bool = False
 def _train_start(cfg: Config, run_dir: Path, device: torch.device, quiet: bool,
                  logger: str) -> tuple[Config, dict | None]:
     """With ``ppo.init_from preset:NAME``: the start run in ``run_dir/start`` trained to its
-    end (made, resumed, or found finished), and ``cfg`` pointing at it, with the start's
-    result; else ``cfg`` and None."""
-    start_cfg = start_config(cfg)
-    if start_cfg is None:
+    end (made from the preset, or resumed with its own config.yaml, or found finished), and
+    ``cfg`` pointing at it, with the start's result; else ``cfg`` and None."""
+    if not cfg.ppo.init_from.startswith(START_PRESET):
         return cfg, None
     folder = Path(run_dir) / START
     try:
         if (folder / "config.yaml").is_file():
-            result = train(start_cfg, folder, device, resume=True, quiet=quiet, logger=logger)
+            result = train(load_run_config(folder), folder, device, resume=True, quiet=quiet,
+                           logger=logger)
         else:
+            start_cfg = start_config(cfg)
             with new_run(start_cfg, folder):
                 result = train(start_cfg, folder, device, quiet=quiet, logger=logger)
     except Stopped:
