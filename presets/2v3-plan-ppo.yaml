@@ -6,7 +6,7 @@
 # frozen, then a constant behaviour-cloning weight toward the start. Measured (seed 0, its
 # DAgger start trained apart, results/plan-trials/): 94.71 % held-out over 10^5 episodes
 # after 33 + 42 minutes on the busy 2-core machine, assign 93.79 % on the same episodes;
-# seed 1 (results/plan-2v3) 93.91 %, level with assign.
+# seed 1 (results/plan-2v3) 93.91 % at 75 minutes, level with assign, 94.52 % at 120.
 scene:
   n_def: 2
   n_int: 3

@@ -113,7 +113,7 @@ train:
   method: mappo
   generations: 100000
   max_env_steps: 0
-  max_minutes: 75.0
+  max_minutes: 120.0
   compile: false
   equal_episodes: true
   episodes_per_team: 8
