@@ -118,7 +118,8 @@ def test_committed_sweeps_still_reuse_their_runs(sweep):
     stored = json.loads((RESULTS / sweep / "results.json").read_text())["results"]
     assert stored
     for result in stored:
-        fields = {**result["job"], "overrides": tuple(result["job"]["overrides"])}
-        job = Job(**fields, logger="tensorboard")
+        fields = {**result["job"], "overrides": tuple(result["job"]["overrides"]),
+                  "logger": "tensorboard"}  # how a run is watched is not what it is
+        job = Job(**fields)
         assert job.name == result["name"]
         assert finished_result(RESULTS / sweep, job) is not None, job.name
