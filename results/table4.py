@@ -26,6 +26,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from mrpm_cli.evaluation import paired_test, wilson_interval
 from mrpm_cli.runs.h5 import read_table
@@ -215,12 +216,10 @@ def minutes_table(table: dict, preset: str = "3v5-curriculum", marks=(30, 60, 12
                   key=lambda r: (order(key(r)), r["seed"]))
     if not runs:
         return f"No `{preset}` run has finished yet.\n"
-    cfg_stages = None
     head = " | ".join(f"{m} min: stage, env steps, test SR" for m in marks)
     out = f"| method | seed | {head} | held-out SR at the end |\n|---|---|" + "---|" * len(marks) + "---|\n"
     for r in runs:
         cols, attrs = read_metrics(ROOT / r["run"] / "metrics.h5")
-        import yaml
         cfg_stages = [st["case"] for st in yaml.safe_load(attrs["config"])["train"]["curriculum"]]
         cells = []
         for m in marks:
