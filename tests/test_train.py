@@ -163,7 +163,7 @@ def test_bad_train_input(argv, message, capsys):
     assert code == 2 and message in err and err.count("\n") == 1, err
 
 
-def test_evaluate_a_trained_run(tmp_path, capsys):
+def test_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
     import json
 
     run = tmp_path / "run"
@@ -177,6 +177,18 @@ def test_evaluate_a_trained_run(tmp_path, capsys):
     cols, _ = read_table(run / "eval.h5")
     # evaluation seeds lie in their own space (rng.EVAL_SPACE), never a training seed
     assert all(int(s) >> 32 >= (1 << 30) for s in cols["seed"])
+    before = (run / "eval.h5").read_bytes()
+    # a changed scene goes to a folder of its own; the run's held-out evaluation stays
+    monkeypatch.setenv("MRPM_RUNS_DIR", str(tmp_path / "evals"))
+    code = main(["evaluate", str(run), "--episodes", "8", "-q", "--set", "scene.evasion_gain=3",
+                 "--set", "scene.intruders=random", "--set", "eval.batch_size=4"])
+    assert code == 0, capsys.readouterr().err
+    moved = tmp_path / "evals" / "eval-run-2v3-s0-evasion_gain-3-intruders-random"
+    assert len(read_table(moved / "eval.h5")[0]["seed"]) == 8
+    assert "evasion_gain: 3.0" in (moved / "config.yaml").read_text()
+    assert (run / "eval.h5").read_bytes() == before
+    assert main(["evaluate", str(run), "--episodes", "8", "-q", "--set", "eval.batch_size=4"]) == 0
+    assert len(read_table(run / "eval.h5")[0]["seed"]) == 8  # the same episodes: into the run
     elsewhere = tmp_path / "new" / "folder"  # --out may name a folder that does not exist
     assert main(["evaluate", str(run), "--episodes", "8", "-q", "--out", str(elsewhere)]) == 0
     assert (elsewhere / "eval.h5").is_file() and (elsewhere / "config.yaml").is_file()

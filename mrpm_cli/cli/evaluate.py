@@ -3,6 +3,7 @@ defenders, and report them."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -45,7 +46,9 @@ def evaluate(
     or with scripted defenders; print the success rate with its 95 % Wilson interval and the
     mean outcomes, and write every episode to eval.h5 in the run folder. A run trained with
     the entity encoder also plays other team sizes (--case): defender k flies the run's
-    actor k mod its n_def, and the episodes go to a folder of their own."""
+    actor k mod its n_def. With another case or --set fields (e.g. --set
+    scene.evasion_gain=3) the episodes go to a folder of their own (runs/eval-RUN-CASE-sSEED
+    with the fields appended), the run's own evaluation stays as it is."""
     if (run is None) == (baseline is None):
         raise ConfigError("give either a RUN folder or --baseline NAME")
     if out is not None:
@@ -63,9 +66,10 @@ def evaluate(
             check_claim(out, "evaluate-run")  # before the (slow) loading of the run
         cfg, policy = best_team_policy(run, dev, overrides or (), case)
         name, folder, kind = run.name, out, "evaluate-run"
-        if folder is None and cfg.scene.case != load_run_config(run).scene.case:
-            # another case: its episodes go to a folder of their own, the run stays as it is
-            folder = runs_dir() / f"eval-{run.name}-{cfg.scene.case}-s{seed}"
+        if folder is None and (set_suffix(overrides) or cfg.scene.case != load_run_config(run).scene.case):
+            # another case or a changed field: the episodes go to a folder of their own,
+            # the run (and its own held-out eval.h5) stays as it is
+            folder = runs_dir() / f"eval-{run.name}-{cfg.scene.case}-s{seed}{set_suffix(overrides)}"
             check_claim(folder, kind)
         if folder is None:
             check_writable(run, "run folder")  # eval.h5 goes into it
@@ -77,7 +81,7 @@ def evaluate(
             raise ConfigError(f"unknown baseline '{echo(baseline)}' (known: {', '.join(SCRIPTED)})")
         cfg = load_config(preset, case, overrides)
         name, kind = baseline, "evaluate-baseline"
-        folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}"
+        folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}{set_suffix(overrides)}"
         scripted_policy(baseline, cfg)  # refused here (one line) if it cannot play this case
 
         def make_policy(env):  # a fresh one per batch worker: scripted policies remember
@@ -108,6 +112,18 @@ def evaluate(
             print(f"paired with {paired}: {p['a_only']} episodes won here alone, "
                   f"{p['b_only']} there alone; SR difference {p['difference']:+.2%} (95 % CI "
                   f"{p['ci_low']:+.2%} to {p['ci_high']:+.2%}), McNemar p = {p['p_value']:.3g}")
+
+
+def set_suffix(overrides) -> str:
+    """The default folder name's part for ``--set`` fields that change what is played:
+    ``scene.evasion_gain=1`` -> ``-evasion_gain-1`` (characters other than letters, digits,
+    ``.`` and ``_`` as ``_``); ``eval.`` fields (how the same episodes are batched) add none."""
+    parts = []
+    for assignment in overrides or ():
+        key, _, value = assignment.partition("=")
+        if not key.strip().startswith("eval."):
+            parts += [key.rpartition(".")[2], value]
+    return "".join("-" + re.sub(r"[^A-Za-z0-9._]+", "_", part) for part in parts)
 
 
 def read_paired(path: Path) -> dict:
