@@ -16,13 +16,15 @@ repository root), episodes, eval_seed, successes, success_rate, ci_low, ci_high,
 train_minutes, env_steps, grad_updates, and vs_assign: the paired test (McNemar) against
 the sweep's ``assign`` on the same episodes, from both folders' ``successes.npy`` (the
 episodes' success bits, ``np.packbits``; written here from a local ``eval.h5``), or null.
-``paper`` holds the paper's Table 4 (SPEC §6). ``tests/test_results.py`` checks every row
-against its folder.
+``paper`` holds the paper's Table 4 (SPEC §6); ``scenes`` the learned teams in other
+scenes and on other team sizes (``results/scenes.py``). ``tests/test_results.py`` checks
+every row against its folder.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +32,9 @@ import yaml
 
 from mrpm_cli.evaluation import paired_test, wilson_interval
 from mrpm_cli.runs.h5 import read_table
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import scenes  # noqa: E402  (results/scenes.py, beside this file)
 
 ROOT = Path(__file__).resolve().parent.parent
 # The first sweep holding a row's (case, method, variant, seed) gives it: results/assign-tuned
@@ -244,6 +249,8 @@ BLOCKS = (("docs/results.md", "methods", methods_table),
           ("docs/results.md", "seeds", seeds_table),
           ("docs/results.md", "paired", paired_table),
           ("docs/results.md", "curriculum", minutes_table),
+          ("docs/results.md", "robustness", scenes.robustness_table),
+          ("docs/results.md", "transfer", scenes.transfer_table),
           ("README.md", "readme", lambda table: methods_table(table, short=True)))
 END = "<!-- /table4.py -->"
 
@@ -280,7 +287,7 @@ def job_hours() -> float:
 
 
 def main() -> None:
-    table = {"rows": rows(), "paper": PAPER}
+    table = {"rows": rows(), "scenes": scenes.rows(), "paper": PAPER}
     (ROOT / "results" / "table4.json").write_text(json.dumps(table, indent=1) + "\n")
     write_docs(table)
     print(f"{len(table['rows'])} rows written to results/table4.json; tables in "

@@ -124,6 +124,48 @@ def test_transfer_summaries_agree_with_their_evaluation_folders(summary):
     assert report["successes"] == round(report["success_rate"] * report["episodes"])
 
 
+def test_scene_rows_agree_with_their_evaluation_folders():
+    """table4.json's scenes rows: one per results/scenes/ summary, each evaluation folder
+    played the case and scene its name says, its success bits count its successes, and
+    every paired test against `assign` is made again from the bits."""
+    from mrpm_cli.evaluation import paired_test
+
+    scenes = _table4().scenes
+    table = json.loads((RESULTS / "table4.json").read_text())
+    summaries = sorted((RESULTS / "scenes").glob("*.json"))
+    assert len(table["scenes"]) == len(summaries)
+    root = RESULTS.parent
+    for row in table["scenes"]:
+        folder = root / row["folder"]
+        report = json.loads(folder.with_suffix(".json").read_text())
+        assert scenes.parse(folder.name) == (row["policy"], row["case"], row["scene"])
+        for field in ("episodes", "successes", "success_rate", "ci_low", "ci_high"):
+            assert row[field] == report[field], (folder, field)
+        cfg = load_run_config(folder)
+        assert f"{cfg.scene.n_def}v{cfg.scene.n_int}" == row["case"] == report["case"]
+        assert (cfg.eval.episodes, cfg.eval.seed) == (row["episodes"], row["eval_seed"])
+        field = scenes.SCENES[row["scene"]][0]
+        if field:  # the scene's changed field, as the folder's config played it
+            section, _, rest = field.partition(".")
+            key, _, value = rest.partition("=")
+            played = getattr(getattr(cfg, section), key)
+            assert str(played) == value or played == float(value), (folder, field)
+        else:
+            assert (cfg.scene.intruders, cfg.scene.evasion_gain) == ("proposed", 2.0), folder
+        bits = np.unpackbits(np.load(folder / "successes.npy"))[:row["episodes"]].astype(bool)
+        assert int(bits.sum()) == row["successes"], folder
+        if row["vs_assign"]:
+            against = root / row["vs_assign"]["against"]
+            assert scenes.parse(against.name) == ("assign", row["case"], row["scene"])
+            other = np.unpackbits(np.load(against / "successes.npy"))[:row["episodes"]].astype(bool)
+            again = paired_test(bits, other).to_dict()
+            assert {k: row["vs_assign"][k] for k in again} == again
+        else:
+            assert row["policy"] in scenes.BASELINES or not any(
+                r["policy"] == "assign" and (r["case"], r["scene"]) == (row["case"], row["scene"])
+                for r in table["scenes"]), folder
+
+
 FULL = [RESULTS / "compare-55min/runs/3v5-mrpm-full-s0", RESULTS / "compare-55min/runs/2v3-mrpm-full-s0"]
 
 
