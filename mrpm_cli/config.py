@@ -170,6 +170,11 @@ class NetConfig:
     # team sizes, and a team trained on one case plays another
     encoder: str = "mlp"
     embed_width: int = 32  # units of the entity encoder's token embeddings
+    # With the entity encoder and intercept_inputs: every other defender's intercept time to
+    # every intruder as (defender, intruder) pair inputs, read by the actors' pair encoder
+    # (policies/networks.py), where the intruder tokens hold only the other defenders'
+    # best time. Off: the pooled tokens alone.
+    mate_times: bool = False
     layer_norm: bool = False  # LayerNorm (no parameters) before every hidden ReLU
     # What an actor outputs (policies/plan.py): "accel" is the paper's 5 action values;
     # "plan" logits over (intruder, mode), modes pursue or hold at one of the case assign's
@@ -189,6 +194,8 @@ class NetConfig:
         _require(self.encoder in ("mlp", "entity"),
                  f"net.encoder must be 'mlp' or 'entity', not {echo(repr(self.encoder))}")
         _require(self.embed_width >= 1, "net.embed_width must be positive")
+        _require(not self.mate_times or (self.encoder == "entity" and self.intercept_inputs),
+                 "net.mate_times needs net.encoder: entity and net.intercept_inputs: true")
         _require(self.layers >= 2, "net.layers must be at least 2")
         _require(self.actor_width >= 1 and self.critic_width >= 1, "net widths must be positive")
         _require(self.rel_pos_scale > 0, "net.rel_pos_scale must be positive")

@@ -279,6 +279,46 @@ def test_intruder_tokens_by_hand():
     torch.testing.assert_close(own, torch.tensor([0.5, 0.5, 1.0, 0.0, 1.0] * 2))
 
 
+def test_mate_times_by_hand():
+    # the same 2v2 scene: the other defender needs 5.5 s (0.55) for intruder 2 and never
+    # (T / 10 = 3) for the done intruder 1; the tokens are those without mate times
+    scene = SceneConfig(n_def=2, n_int=2)
+    kw = dict(encoder="entity", intercept_inputs=True)
+    f = ObservationFeatures.from_config(scene, NetConfig(mate_times=True, **kw))
+    plain = ObservationFeatures.from_config(scene, NetConfig(**kw))
+    x = f(_obs_2v2_intercept())
+    assert f.out_dim == plain.out_dim + 1 * 2
+    torch.testing.assert_close(f.edges(x), torch.tensor([[3.0, 0.55]]))
+    for a, b in zip(f.tokens(x), plain.tokens(plain(_obs_2v2_intercept()))):
+        torch.testing.assert_close(a, b)
+    assert plain.edges(plain(_obs_2v2_intercept())) is None
+    # a done defender cannot intercept
+    x = f(_obs_2v2_intercept(mate_running=False))
+    torch.testing.assert_close(f.edges(x), torch.tensor([[3.0, 3.0]]))
+
+
+def test_mate_times_are_the_flat_inputs_columns_of_the_other_defenders():
+    # with intruders sorted nearest first, edges[j, p] is the flat layout's time of mate j
+    # (the (j + 1)-th defender column) for the intruder at place p
+    scene = SceneConfig(n_def=3, n_int=4)
+    kw = dict(sort_intruders=True, polar_inputs=True, ego_frame=True, intercept_inputs=True)
+    flat = ObservationFeatures.from_config(scene, NetConfig(**kw))
+    tok = ObservationFeatures.from_config(scene, NetConfig(encoder="entity", mate_times=True, **kw))
+    obs = torch.rand(6, 3, 70)
+    obs[..., 4::5] = (obs[..., 4::5] > 0.3).float()  # Run flags
+    times = flat(obs)[..., -4 * 4:].unflatten(-1, (4, 4))  # (..., intruder place, own/mates/arrival)
+    torch.testing.assert_close(tok.edges(tok(obs)), times[..., 1:3].transpose(-1, -2))
+
+
+def test_mate_times_need_the_entity_encoder_and_intercept_inputs():
+    from mrpm_cli.config import ConfigError
+
+    for net in (NetConfig(mate_times=True, intercept_inputs=True),
+                NetConfig(mate_times=True, encoder="entity")):
+        with pytest.raises(ConfigError, match="net.mate_times needs"):
+            net.validate()
+
+
 @pytest.mark.slow
 def test_compiled_inputs_equal_eager_ones():
     # torch.compile of the input transform (train.compile) gives the eager numbers

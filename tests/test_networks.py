@@ -227,6 +227,65 @@ def test_entity_networks_take_other_team_sizes():
     assert c35(x, torch.rand(6, 3, 5), fr).shape == (6, 3)
 
 
+def test_mate_times_actor_is_invariant_to_the_order_of_intruders_and_of_mates():
+    # a 3v3 actor with the pair encoder: swapping two intruders' blocks, or the two other
+    # defenders' blocks of every observation (each defender sees its mates by index), leaves
+    # every action as it was
+    from dataclasses import replace
+
+    scene, net = _entity(3, 3)
+    net = replace(net, mate_times=True)
+    actors = TeamActors.from_config(1, scene, net, generator=torch.Generator().manual_seed(0))
+    obs = _scene_obs(scene)  # (6, 3, 60): 6 agents of 5 values, two halves
+    blocks = obs.reshape(6, 3, 2, 6, 5)
+    with torch.no_grad():
+        out = actors(obs[None])
+        for a, b in ((3, 5), (1, 2)):  # intruders 0 and 2; the two mates
+            swapped = blocks.clone()
+            swapped[..., a, :], swapped[..., b, :] = blocks[..., b, :], blocks[..., a, :]
+            torch.testing.assert_close(actors(swapped.reshape(1, 6, 3, 60)), out)
+
+
+def test_pair_encoder_sees_which_mate_is_fastest_to_which_intruder():
+    # two mates, two intruders, the tokens alike: mate 0 fastest to both intruders, or mate
+    # 0 fastest to one and mate 1 to the other. Each intruder token holds only the best mate
+    # time (equal in both), so the pooled encoder cannot tell them apart; the pair encoder can.
+    from mrpm_cli.policies.networks import StackedEntityNet
+
+    g = torch.Generator().manual_seed(3)
+    own, ints, mates = torch.rand(1, 1, 4, generator=g), torch.rand(1, 1, 2, 6, generator=g), \
+        torch.rand(1, 1, 2, 5, generator=g)
+    run2 = torch.ones(1, 1, 2, dtype=torch.bool)
+    one_mate = torch.tensor([[[[0.2, 0.3], [0.9, 0.9]]]])  # edges[j, p]: mate 0 best for both
+    each = torch.tensor([[[[0.2, 0.9], [0.9, 0.3]]]])  # the same best per intruder, by two mates
+    assert torch.equal(one_mate.amin(2), each.amin(2))
+    for pairs in (False, True):
+        net = StackedEntityNet(1, 4, 6, 5, 8, 16, 3, 2, generator=torch.Generator().manual_seed(0),
+                               per_intruder=3, pairs=pairs)
+        with torch.no_grad():
+            a, b = (net(own, ints, run2, mates, run2, edges=e) for e in (one_mate, each))
+        assert torch.equal(a, b) != pairs  # the same without pairs, different with them
+
+
+def test_mate_times_actors_take_other_team_sizes():
+    from dataclasses import replace
+
+    scene, net = _entity(2, 3)
+    net = replace(net, mate_times=True)
+    a23 = TeamActors.from_config(1, scene, net, generator=torch.Generator().manual_seed(0))
+    for n_def, n_int in ((3, 5), (1, 2)):  # 1v2: no mates, no pairs
+        s, _ = _entity(n_def, n_int)
+        other = TeamActors.from_config(1, s, net)
+        assert other.agent_dim == a23.agent_dim
+        for slot in range(n_def):
+            other.set_slot(0, slot, a23.get_slot(0, 0))
+        with torch.no_grad():
+            out = other.forward_team(_scene_obs(s), 0)
+        assert out.shape == (6, n_def, 5) and torch.isfinite(out).all()
+    plain = TeamActors.from_config(1, scene, _entity(2, 3)[1])
+    assert a23.agent_dim > plain.agent_dim  # the pair rounds' weights
+
+
 def test_entity_critic_sees_the_other_defenders_commands_in_its_own_frame():
     # critic i's value changes with defender j's action, and the actor update's fresh own
     # action replaces only critic i's own

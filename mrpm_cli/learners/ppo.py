@@ -53,7 +53,8 @@ def _network(models: int, f: ObservationFeatures, net: NetConfig, width: int, ou
     kw = dict(device=device, generator=generator, layer_norm=net.layer_norm)
     if net.encoder == "entity":
         return StackedEntityNet(models, f.own_dim + own_extra, f.int_dim, f.mate_dim,
-                                net.embed_width, width, out_dim, net.layers, out_act, **kw)
+                                net.embed_width, width, out_dim, net.layers, out_act, **kw,
+                                pairs=f.mate_times)
     return StackedMLP(models, (in_dim or f.out_dim) + own_extra, width, out_dim, net.layers,
                       out_act, **kw)
 
@@ -96,6 +97,7 @@ class _SlotNet(nn.Module):
         B, n = x.shape[:2]
         if self.entity:
             own, ints, int_run, mates, mate_run = self.features.tokens(x)  # (B, n, ...)
+            edges = self.features.edges(x)
             if self.shared:
                 own = torch.cat([own, self._eye.expand(B, n, n)], -1)
             if self.shared:  # one model over B * n rows
@@ -103,7 +105,7 @@ class _SlotNet(nn.Module):
             else:  # slot-major: model i on its B rows
                 flat = lambda t: t.transpose(0, 1)  # noqa: E731
             out = self.net(flat(own), flat(ints), flat(int_run), flat(mates), flat(mate_run),
-                           logits=True)
+                           logits=True, edges=None if edges is None else flat(edges))
         elif self.shared:
             h = torch.cat([x, self._eye.expand(B, n, n)], -1).reshape(1, B * n, -1)
             out = self.net(h, logits=True)

@@ -23,6 +23,9 @@ only decide what the first dense layer of an actor or critic sees (``net.*`` key
   arrival time at the region (``intercept.intercept_inputs``), each min(t, T) / 10 s:
   n_int (n_def + 1) values. These are what a plan over intercept chains (``assign``) is
   scored from.
+- ``mate_times`` (``net.mate_times``, token layout with ``intercept``): the other
+  defenders' intercept times to every intruder, (n_def - 1) n_int values after the
+  tokens (``edges``), where an intruder token holds only their best.
 
 Layout of the observation (SPEC §1): two halves [p^{t-1}, p^t], each N = n_def + n_int
 blocks of 5 values; block 0 is the defender itself [x, y, vx, vy, Run], blocks 1..N-1
@@ -56,7 +59,8 @@ class ObservationFeatures(nn.Module):
                  sort_intruders: bool = False, polar_inputs: bool = False,
                  ego_frame: bool = False, center: tuple[float, float] = (0.5, 0.5),
                  velocity_gain: float | None = None, intercept: SceneConfig | None = None,
-                 tokens: bool = False, device: torch.device | str | None = None) -> None:
+                 tokens: bool = False, device: torch.device | str | None = None,
+                 mate_times: bool = False) -> None:
         super().__init__()
         self.n_def, self.n_int, self.n_agents = n_def, n_int, n_def + n_int
         self.obs_dim = 2 * self.n_agents * BLOCK
@@ -89,7 +93,11 @@ class ObservationFeatures(nn.Module):
         # ``tokens``: the inputs laid out token by token (own, intruders, other defenders), so
         # that ``tokens`` is a view; the entity encoder's layout
         self.token_layout = bool(tokens)
-        self.out_dim = (self.own_dim + n_int * self.int_dim + (n_def - 1) * self.mate_dim
+        self.mate_times = bool(mate_times)
+        if self.mate_times and not (self.token_layout and intercept is not None):
+            raise ValueError("mate times need the token layout and intercept inputs")
+        self.tokens_end = self.own_dim + n_int * self.int_dim + (n_def - 1) * self.mate_dim
+        self.out_dim = (self.tokens_end + (n_def - 1) * n_int * self.mate_times
                         if self.token_layout else self.flat_dim)
 
     def _token_index(self, device) -> None:
@@ -125,7 +133,7 @@ class ObservationFeatures(nn.Module):
             a, b = self.own_dim, self.own_dim + self.n_int * self.int_dim
             own = x[..., :a]
             ints = x[..., a:b].unflatten(-1, (self.n_int, self.int_dim))
-            mates = x[..., b:].unflatten(-1, (self.n_def - 1, self.mate_dim))
+            mates = x[..., b:self.tokens_end].unflatten(-1, (self.n_def - 1, self.mate_dim))
         else:
             own = x[..., self._own_idx]
             ints = x[..., self._int_idx]
@@ -134,6 +142,14 @@ class ObservationFeatures(nn.Module):
                 ints = torch.cat([ints, self._token_times(
                     x[..., -self.n_int * (self.n_def + 1):].unflatten(-1, (self.n_int, -1)))], -1)
         return own, ints, ints[..., run_at] > 0.5, mates, mates[..., run_at] > 0.5
+
+    def edges(self, x: Tensor) -> Tensor | None:
+        """Network inputs (..., out_dim) -> with ``mate_times``, each other defender's
+        intercept time to each intruder (..., n_def - 1, n_int), the mates in their token
+        order and the intruders in theirs (a view); None without."""
+        if not self.mate_times:
+            return None
+        return x[..., self.tokens_end:].unflatten(-1, (self.n_def - 1, self.n_int))
 
     def _token_times(self, t: Tensor) -> Tensor:
         """Intercept inputs (..., n_int, n_def + 1) -> per intruder, this defender's time, the
@@ -152,7 +168,7 @@ class ObservationFeatures(nn.Module):
         intercept = scene if net.intercept_inputs else None
         return cls(scene.n_def, scene.n_int, net.rel_pos_scale, net.sort_intruders,
                    net.polar_inputs, net.ego_frame, center, gain, intercept,
-                   net.encoder == "entity", device)
+                   net.encoder == "entity", device, net.mate_times)
 
     @property
     def is_identity(self) -> bool:
@@ -257,8 +273,10 @@ class ObservationFeatures(nn.Module):
         ints = out[self._int_idx.reshape(-1)].view(self.n_int, -1, R)
         if times is not None:
             ints = torch.cat([ints, self._token_times(times.movedim(-1, 0)).movedim(0, -1)], 1)
-        return torch.cat([out[self._own_idx], ints.reshape(-1, R),
-                          out[self._mate_idx.reshape(-1)]])
+        parts = [out[self._own_idx], ints.reshape(-1, R), out[self._mate_idx.reshape(-1)]]
+        if self.mate_times:  # times (n_int, n_def + 1, R): the mates' columns, mate-major
+            parts.append(times[:, 1:self.n_def].transpose(0, 1).reshape(-1, R))
+        return torch.cat(parts)
 
     def intruder_ranks(self, obs: Tensor) -> Tensor:
         """Observations (..., obs_dim) -> the place of each intruder (..., n_int) among the

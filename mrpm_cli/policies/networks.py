@@ -156,13 +156,16 @@ class StackedEntityNet(_Stacked):
     tokens (a critic appends actions there). With ``per_intruder`` k > 0 (plan-level
     actions) the head's output is a context of ``width`` (ReLU), and a scorer gives each
     intruder k values from the context, that intruder's embedding and its token:
-    (M, B, n_int * k), intruder-major, so one network scores any number of intruders."""
+    (M, B, n_int * k), intruder-major, so one network scores any number of intruders. With
+    ``pairs`` (``net.mate_times``) the embeddings first pass two rounds over the (other
+    defender, intruder) pairs with the other defenders' intercept times (``_pair_rounds``),
+    so that an actor sees which mate is fastest to which intruder, not only the best time."""
 
     def __init__(self, n_models: int, own_dim: int, int_dim: int, mate_dim: int, embed: int,
                  width: int, out_dim: int, layers: int, out_act: str = "none",
                  device: DeviceLike = None, dtype: torch.dtype = torch.float32,
                  generator: torch.Generator | None = None, layer_norm: bool = False,
-                 per_intruder: int = 0) -> None:
+                 per_intruder: int = 0, pairs: bool = False) -> None:
         super().__init__()
         self.n_models, self.embed, self.per_intruder = n_models, embed, per_intruder
         kw = dict(device=device, dtype=dtype, generator=generator, layer_norm=layer_norm)
@@ -173,18 +176,34 @@ class StackedEntityNet(_Stacked):
                                head_act, **kw)
         self.score = (StackedMLP(n_models, width + embed + int_dim, width, per_intruder, 2,
                                  "none", **kw) if per_intruder else None)
+        self.pairs = None
+        if pairs:  # (net.mate_times) two rounds over the (other defender, intruder) pairs
+            self.pairs = nn.ModuleDict({
+                "first": StackedMLP(n_models, 2 * embed + 2, embed, embed, 2, "relu", **kw),
+                "second": StackedMLP(n_models, 3 * embed, embed, embed, 2, "relu", **kw),
+                "intruder": StackedMLP(n_models, 3 * embed, embed, embed, 1, "relu", **kw),
+                "mate": StackedMLP(n_models, 3 * embed, embed, embed, 1, "relu", **kw)})
 
     def ordered_parameters(self) -> list[Tensor]:
         return (self.intruder.ordered_parameters() + self.mate.ordered_parameters()
                 + self.head.ordered_parameters()
-                + (self.score.ordered_parameters() if self.score is not None else []))
+                + (self.score.ordered_parameters() if self.score is not None else [])
+                + ([t for m in self.pairs.values() for t in m.ordered_parameters()]
+                   if self.pairs is not None else []))
 
     def forward(self, own: Tensor, ints: Tensor, int_run: Tensor, mates: Tensor,
-                mate_run: Tensor, models: slice | None = None, logits: bool = False) -> Tensor:
+                mate_run: Tensor, models: slice | None = None, logits: bool = False,
+                edges: Tensor | None = None) -> Tensor:
         """own (M', B, d), ints (M', B, n_int, d_i), int_run (M', B, n_int) bool, mates
-        (M', B, n_mates, d_m), mate_run (M', B, n_mates) -> (M', B, out)."""
-        e_int, pooled_int = self._pool(self.intruder, ints, int_run, models)
-        _, pooled_mate = self._pool(self.mate, mates, mate_run, models)
+        (M', B, n_mates, d_m), mate_run (M', B, n_mates), and with pairs the other
+        defenders' intercept times edges (M', B, n_mates, n_int) -> (M', B, out)."""
+        e_int = self._embed(self.intruder, ints, int_run, models)
+        e_mate = self._embed(self.mate, mates, mate_run, models)
+        if self.pairs is not None:
+            e_int, e_mate = self._pair_rounds(e_int, int_run, ints, e_mate, mate_run, edges,
+                                              models)
+        pooled_int = self._pool(e_int, int_run, ints.shape[:2])
+        pooled_mate = self._pool(e_mate, mate_run, mates.shape[:2])
         joined = torch.cat([own, pooled_int, pooled_mate], -1)
         if self.score is None:
             return self.head(joined, models, logits)
@@ -193,19 +212,54 @@ class StackedEntityNet(_Stacked):
         tokens = torch.cat([context[:, :, None].expand(-1, -1, n, -1), e_int, ints], -1)
         return self.score(tokens.reshape(M, B * n, -1), models).reshape(M, B, -1)
 
-    def _pool(self, mlp: StackedMLP, tokens: Tensor, run: Tensor, models
-              ) -> tuple[Tensor | None, Tensor]:
+    def _embed(self, mlp: StackedMLP, tokens: Tensor, run: Tensor, models) -> Tensor | None:
         """The running tokens' embeddings (M', B, n, embed), zero where a token does not
-        run (None without tokens), and their masked mean and max (M', B, 2 embed); zeros
-        where none runs."""
+        run; None without tokens."""
         M, B, n, d = tokens.shape
         if n == 0:
-            return None, tokens.new_zeros(M, B, 2 * self.embed)
+            return None
         e = mlp(tokens.reshape(M, B * n, d), models).reshape(M, B, n, self.embed)
+        return e * run.to(e.dtype).unsqueeze(-1)
+
+    def _pool(self, e: Tensor | None, run: Tensor, lead: tuple[int, int]) -> Tensor:
+        """Masked embeddings (..., n, embed) -> their mean and max over the running ones
+        (..., 2 embed); zeros where none runs (and ``lead`` (M', B) zeros without tokens)."""
+        if e is None:
+            return run.new_zeros(*lead, 2 * self.embed, dtype=self.head.w0.dtype)
         mask = run.to(e.dtype).unsqueeze(-1)
-        e = e * mask  # embeddings are >= 0 (ReLU), so a masked token never wins the max
+        # embeddings are >= 0 (ReLU) and zero where masked, so a masked one never wins the max
         mean = e.sum(-2) / mask.sum(-2).clamp(min=1.0)
-        return e, torch.cat([mean, e.amax(-2)], -1)
+        return torch.cat([mean, e.amax(-2)], -1)
+
+    def _pair_rounds(self, e_int: Tensor, int_run: Tensor, ints: Tensor, e_mate: Tensor | None,
+                     mate_run: Tensor, edges: Tensor, models) -> tuple[Tensor, Tensor | None]:
+        """Two rounds over the (other defender j, intruder p) pairs: z_jp from both
+        embeddings, j's intercept time t_jp to p and this defender's lead over it (the
+        intruder token's own time minus t_jp); each mate's summary s_j (pooled over its
+        intruders); z'_jp from z_jp and s_j. Each intruder's embedding is then merged with
+        its pairs' z' pooled over the mates, each mate's with s_j. Without mates the pooled
+        values are zeros."""
+        M, B, n, E = e_int.shape
+        mlp = lambda m, t: self.pairs[m](t.reshape(M, -1, t.shape[-1]), models)  # noqa: E731
+        if e_mate is None:
+            zeros = e_int.new_zeros(M, B, n, 2 * E)
+            merged = mlp("intruder", torch.cat([e_int, zeros], -1)).reshape(M, B, n, E)
+            return merged * int_run.to(e_int.dtype).unsqueeze(-1), None
+        k = e_mate.shape[2]
+        both = (mate_run[:, :, :, None] & int_run[:, :, None, :]).to(e_int.dtype)[..., None]
+        lead = ints[:, :, None, :, -3] - edges  # (M', B, k, n): own time minus the mate's
+        pair_in = torch.cat([e_mate[:, :, :, None].expand(-1, -1, -1, n, -1),
+                             e_int[:, :, None].expand(-1, -1, k, -1, -1),
+                             edges[..., None], lead[..., None]], -1)
+        z = mlp("first", pair_in).reshape(M, B, k, n, E) * both
+        s = self._pool(z, both[..., 0] > 0, (M, B))  # (M', B, k, 2E): pooled over intruders
+        z2 = mlp("second", torch.cat([z, s[:, :, :, None].expand(-1, -1, -1, n, -1)], -1))
+        z2 = z2.reshape(M, B, k, n, E) * both
+        a = self._pool(z2.transpose(2, 3), (both[..., 0] > 0).transpose(2, 3), (M, B))
+        e_int = mlp("intruder", torch.cat([e_int, a], -1)).reshape(M, B, n, E)
+        e_mate = mlp("mate", torch.cat([e_mate, s], -1)).reshape(M, B, k, E)
+        return (e_int * int_run.to(e_int.dtype).unsqueeze(-1),
+                e_mate * mate_run.to(e_mate.dtype).unsqueeze(-1))
 
 
 def _features(features: ObservationFeatures | None, obs_dim: int, entity: bool
@@ -259,7 +313,8 @@ class TeamActors(nn.Module):
             f = self.features
             self.net = StackedEntityNet(M, f.own_dim, f.int_dim, f.mate_dim, embed, width,
                                         ACT_DIM, layers, "sigmoid", **kw,
-                                        per_intruder=0 if plan is None else plan.n_modes)
+                                        per_intruder=0 if plan is None else plan.n_modes,
+                                        pairs=f.mate_times)
         else:
             in_dim = obs_dim if self.features is None else self.features.out_dim
             self.net = StackedMLP(M, in_dim, width, self.out_dim, layers, "sigmoid", **kw)
@@ -304,10 +359,12 @@ class TeamActors(nn.Module):
         P, B, n = x.shape[:3]
         sel = None if teams is None else slice(teams.start * n, teams.stop * n)
         if self.entity:
-            own, ints, int_run, mates, mate_run = self.features.tokens(x.transpose(1, 2))
+            xt = x.transpose(1, 2)
+            own, ints, int_run, mates, mate_run = self.features.tokens(xt)
+            edges = self.features.edges(xt)
             flat = lambda t: t.reshape(P * n, B, *t.shape[3:])  # noqa: E731
             out = self.net(flat(own), flat(ints), flat(int_run), flat(mates), flat(mate_run),
-                           sel, logits=True)
+                           sel, logits=True, edges=None if edges is None else flat(edges))
         else:
             out = self.net(x.transpose(1, 2).reshape(P * n, B, x.shape[-1]), sel, logits=True)
         return out.reshape(P, n, B, self.out_dim).transpose(1, 2)
