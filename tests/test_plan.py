@@ -131,10 +131,14 @@ def _same(a: dict, b: dict) -> bool:
                (a[k] != a[k] and b[k] != b[k]) for k in keys)
 
 
-@pytest.mark.parametrize("encoder", ["mlp", "entity"])
-def test_dagger_trains_two_generations_and_resumes_as_one_go(encoder):
+MATE_TIMES = ["net.encoder=entity", "net.intercept_inputs=true", "net.mate_times=true"]
+
+
+@pytest.mark.parametrize("net", [["net.encoder=mlp"], ["net.encoder=entity"], MATE_TIMES],
+                         ids=["mlp", "entity", "mate_times"])
+def test_dagger_trains_two_generations_and_resumes_as_one_go(net):
     cfg = build_config("smoke", overrides=PLAN + ["dagger.teacher=assign", "train.test_every=2",
-                                                  "dagger.dataset=40", f"net.encoder={encoder}"])
+                                                  "dagger.dataset=40", *net])
     trainer = Trainer(cfg, torch.device("cpu"))
     first = trainer.step()
     state = trainer.state_dict()

@@ -62,7 +62,9 @@ def test_samples_never_choose_an_intruder_that_is_done_and_follow_the_softmax():
     torch.testing.assert_close(freq, torch.softmax(logits[0, 0], -1), atol=0.03, rtol=0)
 
 
-@pytest.mark.parametrize("method,sets", [("mappo", []), ("ippo", ["net.encoder=entity"])])
+@pytest.mark.parametrize("method,sets", [
+    ("mappo", []), ("ippo", ["net.encoder=entity"]),
+    ("ippo", ["net.encoder=entity", "net.intercept_inputs=true", "net.mate_times=true"])])
 def test_plan_ppo_resumes_as_one_go(method, sets, tmp_path, capsys):
     assert_resume_equals_one_go([f"train.method={method}", *PLAN, *sets], tmp_path, capsys)
 
