@@ -15,14 +15,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
-from mrpm_cli.evaluation import paired_test
-from mrpm_cli.runs.h5 import read_table
+from bits import success_bits, versus
 
 ROOT = Path(__file__).resolve().parent.parent
 FOLDER = ROOT / "results" / "scenes"
-BITS = "successes.npy"  # np.packbits of the episodes' successes
 # SCENE: the --set fields of results/scenes.sh, and how the tables name it
 SCENES = {"base": ("", "the preset's scene"),
           "random": ("scene.intruders=random", "random intruders"),
@@ -31,17 +27,6 @@ SCENES = {"base": ("", "the preset's scene"),
 TEAMS = {"team2v3": "the 2v3 recipe's team (`2v3-plan-ppo`, seed 1)",
          "team3v5": "the 3v5 DAgger team (`3v5-plan`, run C)"}
 BASELINES = ("assign", "lookahead")
-
-
-def success_bits(folder: Path, episodes: int) -> np.ndarray | None:
-    """An evaluation folder's success bits: its successes.npy, made from its eval.h5 where
-    only that is here; None if it has neither."""
-    bits = folder / BITS
-    if not bits.is_file() and (folder / "eval.h5").is_file():
-        np.save(bits, np.packbits(read_table(folder / "eval.h5")[0]["success"].astype(bool)))
-    if not bits.is_file():
-        return None
-    return np.unpackbits(np.load(bits))[:episodes].astype(bool)
 
 
 def parse(name: str) -> tuple[str, str, str]:
@@ -66,10 +51,8 @@ def rows() -> list[dict]:
                   a["episodes"], a["eval_seed"]) == (row["case"], row["scene"], row["episodes"],
                                                      row["eval_seed"])]
         if row["policy"] in TEAMS and assign:
-            a = success_bits(ROOT / row["folder"], row["episodes"])
-            b = success_bits(ROOT / assign[0]["folder"], row["episodes"])
-            if a is not None and b is not None:
-                row["vs_assign"] = {**paired_test(a, b).to_dict(), "against": assign[0]["folder"]}
+            row["vs_assign"] = versus(ROOT / row["folder"], ROOT / assign[0]["folder"],
+                                      row["episodes"], ROOT)
         success_bits(ROOT / row["folder"], row["episodes"])  # committed for later pairings
     return out
 

@@ -30,11 +30,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from mrpm_cli.evaluation import paired_test, wilson_interval
-from mrpm_cli.runs.h5 import read_table
+from mrpm_cli.evaluation import wilson_interval
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import scenes  # noqa: E402  (results/scenes.py, beside this file)
+import bits  # noqa: E402  (results/bits.py and results/scenes.py, beside this file)
+import scenes  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 # The first sweep holding a row's (case, method, variant, seed) gives it: results/assign-tuned
@@ -47,7 +47,6 @@ SWEEPS = ("results/ceiling", "results/assign-tuned", "results/compare-55min",
 # with those (a row's key is METHOD@PRESET), with how the tables name them
 RECIPES = {"3v5-curriculum": "curriculum 1v1 → 1v2 → 2v3 → 3v5",
            "2v3-plan-ppo": "plan-level, DAgger then MAPPO"}
-BITS = "successes.npy"  # a run folder's episodes' success bits (np.packbits)
 PAPER = {"2v3": {"mrpm": 0.9702, "mrpm-we": 0.6831, "maddpg": 0.4336, "de": 0.0,
                  "mrpm-ur": 0.6074, "mrpm-uc": 0.1365, "mrpm-u": 0.0},
          "3v5": {"mrpm": 0.9127, "mrpm-we": 0.7226, "maddpg": 0.4049, "de": 0.0,
@@ -83,25 +82,13 @@ def order(name: str) -> tuple:
     return (bool(preset), ORDER.index(method), preset)
 
 
-def success_bits(run: Path) -> np.ndarray | None:
-    """A run folder's episodes' successes: its successes.npy, made from its eval.h5 where
-    only that is here; None if it has neither."""
-    bits = run / BITS
-    if not bits.is_file() and (run / "eval.h5").is_file():
-        success = read_table(run / "eval.h5")[0]["success"].astype(bool)
-        np.save(bits, np.packbits(success))
-    if not bits.is_file():
-        return None
-    episodes = json.loads((run / "result.json").read_text())["eval"]["episodes"]
-    return np.unpackbits(np.load(bits))[:episodes].astype(bool)
+def _episodes(run: Path) -> int:
+    return json.loads((run / "result.json").read_text())["eval"]["episodes"]
 
 
 def versus(run: Path, other: Path) -> dict | None:
     """The paired test of ``run`` against ``other`` on the same episodes, or None."""
-    a, b = success_bits(run), success_bits(other)
-    if a is None or b is None:
-        return None
-    return {**paired_test(a, b).to_dict(), "against": str(other.relative_to(ROOT))}
+    return bits.versus(run, other, _episodes(run), ROOT)
 
 
 def rows() -> list[dict]:
@@ -131,7 +118,7 @@ def rows() -> list[dict]:
                 "grad_updates": train["grad_updates"] if train else None,
                 "vs_assign": versus(run, assign[0]) if train and preset and assign else None})
             if preset:
-                success_bits(run)  # committed, so that a later assign pairs with it
+                bits.success_bits(run, _episodes(run))  # committed: a later assign pairs with it
     return out
 
 
