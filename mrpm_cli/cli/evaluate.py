@@ -55,6 +55,7 @@ def evaluate(
         out = check_path(out, "--out")
     other = read_paired(paired) if paired is not None else None  # before the slow part
     dev = setup_compute(device, threads)
+    suffix = set_suffix(overrides)  # the default folder's name part for changed fields
     if run is not None:
         if preset is not None:
             raise ConfigError("a RUN is evaluated in its own scene: --preset does not apply "
@@ -66,10 +67,10 @@ def evaluate(
             check_claim(out, "evaluate-run")  # before the (slow) loading of the run
         cfg, policy = best_team_policy(run, dev, overrides or (), case)
         name, folder, kind = run.name, out, "evaluate-run"
-        if folder is None and (set_suffix(overrides) or cfg.scene.case != load_run_config(run).scene.case):
+        if folder is None and (suffix or cfg.scene.case != load_run_config(run).scene.case):
             # another case or a changed field: the episodes go to a folder of their own,
             # the run (and its own held-out eval.h5) stays as it is
-            folder = runs_dir() / f"eval-{run.name}-{cfg.scene.case}-s{seed}{set_suffix(overrides)}"
+            folder = runs_dir() / f"eval-{run.name}-{cfg.scene.case}-s{seed}{suffix}"
             check_claim(folder, kind)
         if folder is None:
             check_writable(run, "run folder")  # eval.h5 goes into it
@@ -81,7 +82,7 @@ def evaluate(
             raise ConfigError(f"unknown baseline '{echo(baseline)}' (known: {', '.join(SCRIPTED)})")
         cfg = load_config(preset, case, overrides)
         name, kind = baseline, "evaluate-baseline"
-        folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}{set_suffix(overrides)}"
+        folder = out or runs_dir() / f"eval-{baseline}-{cfg.scene.case}-s{seed}{suffix}"
         scripted_policy(baseline, cfg)  # refused here (one line) if it cannot play this case
 
         def make_policy(env):  # a fresh one per batch worker: scripted policies remember

@@ -246,16 +246,17 @@ class StackedEntityNet(_Stacked):
             merged = mlp("intruder", torch.cat([e_int, zeros], -1)).reshape(M, B, n, E)
             return merged * int_run.to(e_int.dtype).unsqueeze(-1), None
         k = e_mate.shape[2]
-        both = (mate_run[:, :, :, None] & int_run[:, :, None, :]).to(e_int.dtype)[..., None]
+        pair_run = mate_run[:, :, :, None] & int_run[:, :, None, :]  # (M', B, k, n)
+        both = pair_run.to(e_int.dtype)[..., None]
         lead = ints[:, :, None, :, -3] - edges  # (M', B, k, n): own time minus the mate's
         pair_in = torch.cat([e_mate[:, :, :, None].expand(-1, -1, -1, n, -1),
                              e_int[:, :, None].expand(-1, -1, k, -1, -1),
                              edges[..., None], lead[..., None]], -1)
         z = mlp("first", pair_in).reshape(M, B, k, n, E) * both
-        s = self._pool(z, both[..., 0] > 0, (M, B))  # (M', B, k, 2E): pooled over intruders
+        s = self._pool(z, pair_run, (M, B))  # (M', B, k, 2E): pooled over intruders
         z2 = mlp("second", torch.cat([z, s[:, :, :, None].expand(-1, -1, -1, n, -1)], -1))
         z2 = z2.reshape(M, B, k, n, E) * both
-        a = self._pool(z2.transpose(2, 3), (both[..., 0] > 0).transpose(2, 3), (M, B))
+        a = self._pool(z2.transpose(2, 3), pair_run.transpose(2, 3), (M, B))
         e_int = mlp("intruder", torch.cat([e_int, a], -1)).reshape(M, B, n, E)
         e_mate = mlp("mate", torch.cat([e_mate, s], -1)).reshape(M, B, k, E)
         return (e_int * int_run.to(e_int.dtype).unsqueeze(-1),
