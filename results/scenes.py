@@ -25,7 +25,7 @@ SCENES = {"base": ("", "the preset's scene"),
           "gain1": ("scene.evasion_gain=1", "evasion gain 1"),
           "gain3": ("scene.evasion_gain=3", "evasion gain 3")}
 TEAMS = {"team2v3": "the 2v3 recipe's team (`2v3-plan-ppo`, seed 1)",
-         "team3v5": "the 3v5 DAgger team (`3v5-plan`, run C)"}
+         "team3v5": "the 3v5 DAgger team (`3v5-plan` with `net.mate_times`, run P)"}
 BASELINES = ("assign", "lookahead")
 
 

@@ -14,7 +14,7 @@ cd "$(dirname "$0")/.."
 out=results/scenes
 n=10000
 team_2v3=results/plan-2v3/runs/2v3-mappo-full-s1  # the 2v3 recipe (MLP: plays 2v3 only)
-team_3v5=results/plan-trials/3v5-plan-C-s0         # 3v5 DAgger, entity encoder (any case)
+team_3v5=results/plan-trials/3v5-plan-P-s0         # 3v5 DAgger, entity encoder (any case)
 
 # one NAME ARGS...: one evaluation into $out/NAME, its --json summary kept in $out/NAME.json
 one() {
